@@ -1,0 +1,33 @@
+"""Zenoh helpers: settings -> config, sessions, presence, worker-thread subscribers and queries.
+
+Everything that touches zenoh directly lives here or in a service's ``main``/transport module;
+logic modules never import zenoh.
+"""
+
+from bivla.bus.config import DEFAULT_ROUTER_ENDPOINT, BusSettings, zenoh_config
+from bivla.bus.inbox import Inbox, InboxStats, Overflow
+from bivla.bus.presence import Presence
+from bivla.bus.router import router_settings, run_router
+from bivla.bus.rpc import RequestError, Service, request
+from bivla.bus.session import init_zenoh_logging, open_session
+from bivla.bus.subscriber import Raw, Received, Subscription
+
+__all__ = [
+    "DEFAULT_ROUTER_ENDPOINT",
+    "BusSettings",
+    "Inbox",
+    "InboxStats",
+    "Overflow",
+    "Presence",
+    "Raw",
+    "Received",
+    "RequestError",
+    "Service",
+    "Subscription",
+    "init_zenoh_logging",
+    "open_session",
+    "request",
+    "router_settings",
+    "run_router",
+    "zenoh_config",
+]

@@ -1,0 +1,58 @@
+"""Entry point of the ``bivla`` console script.
+
+Every command module exposes ``register(subparsers)`` which adds its parser and sets
+``func=<callable(args) -> int>``. Modules import their heavy dependencies (torch, mujoco) inside
+the command function, so ``bivla --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+from bivla import __version__
+from bivla.errors import BivlaError
+
+COMMAND_MODULES: tuple[str, ...] = (
+    "bivla.cli.topics",
+    "bivla.cli.echo",
+    "bivla.cli.router",
+    "services.simulator.cli",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="bivla",
+        description="Bi-VLA: bilateral control-based imitation learning with vision-language "
+        "fusion, over a Zenoh network and a MuJoCo workcell.",
+    )
+    parser.add_argument("--version", action="version", version=f"bivla {__version__}")
+    parser.add_argument(
+        "--log-level", default="WARNING", help="python log level (DEBUG, INFO, WARNING, ...)"
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(
+        level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s"
+    )
+    try:
+        return int(args.func(args) or 0)
+    except BivlaError as exc:
+        print(f"bivla {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,87 @@
+"""Messages of the operator instruction path and the language service."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import numpy as np
+
+from bivla.messages.base import Message, message
+from bivla.messages.fields import ArraySpec, InvalidMessageError
+from bivla.messages.robot import EmbeddingArray
+
+
+@message
+class Instruction(Message):
+    """An operator's natural-language instruction, on ``bivla/operator/instruction``.
+
+    Attributes:
+        id: unique instruction id (set by the sender).
+        text: the instruction, e.g. ``"put ball upward"``.
+        robot: the robot it is meant for.
+        wall_time: Unix time it was issued, s.
+    """
+
+    TYPE = "instruction"
+    id: str
+    text: str
+    robot: str
+    wall_time: float
+
+
+@message
+class EmbedRequest(Message):
+    """Query payload of ``bivla/language/embed``: the texts to embed (at least one)."""
+
+    TYPE = "embed_request"
+    texts: list[str]
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.texts:
+            raise InvalidMessageError("EmbedRequest.texts: at least one text is needed")
+
+
+@message
+class EmbedReply(Message):
+    """Reply of ``bivla/language/embed``.
+
+    Attributes:
+        vectors: ``(N, D)`` float32, one L2-normalised row per requested text, in order.
+        encoder: name of the encoder (``minilm``, ``siglip``, ``distilbert``, ...).
+        dim: D.
+        compute_ms: time spent computing the uncached rows, ms.
+    """
+
+    TYPE = "embed_reply"
+    vectors: Annotated[np.ndarray, ArraySpec("float32", (None, None))]
+    encoder: str
+    dim: int
+    compute_ms: float = 0.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.vectors.shape[1] != self.dim:
+            raise InvalidMessageError(
+                f"EmbedReply: vectors have {self.vectors.shape[1]} columns, dim says {self.dim}"
+            )
+
+
+@message
+class InstructionEmbedding(Message):
+    """The language service's embedding of an operator instruction, on
+    ``bivla/language/instruction``.
+
+    Attributes:
+        instruction_id: id of the :class:`Instruction`.
+        text: its text. robot: its robot.
+        vector: ``(D,)`` float32, L2-normalised.
+        encoder: name of the encoder.
+    """
+
+    TYPE = "instruction_embedding"
+    instruction_id: str
+    text: str
+    robot: str
+    vector: EmbeddingArray
+    encoder: str

@@ -1,0 +1,68 @@
+"""Fixtures shared by every test: a real Zenoh router on loopback and client settings for it."""
+
+from __future__ import annotations
+
+import os
+import socket
+import threading
+from collections.abc import Iterator
+
+import pytest
+
+from bivla.bus import BusSettings, run_router
+
+# Fixed loopback ports, away from the default 7447 a developer's `bivla up` may be using.
+ROUTER_PORTS = range(27447, 27547)
+
+
+def free_port(candidates: range = ROUTER_PORTS) -> int:
+    """The first port of ``candidates`` that nothing listens on at 127.0.0.1."""
+    for port in candidates:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                probe.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return port
+    raise RuntimeError(f"no free loopback port in {candidates}")
+
+
+@pytest.fixture(autouse=True)
+def _offline_caches(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch):
+    """Nothing reaches the network and no test touches the user's caches."""
+    cache = tmp_path_factory.getbasetemp() / "caches"
+    monkeypatch.setenv("HF_HOME", str(cache / "hf"))
+    monkeypatch.setenv("TORCH_HOME", str(cache / "torch"))
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    monkeypatch.setenv("TRANSFORMERS_OFFLINE", "1")
+
+
+@pytest.fixture(scope="module")
+def router_endpoint() -> Iterator[str]:
+    """A real embedded Zenoh router (multicast off) on a loopback port, for one test module."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    stop, ready = threading.Event(), threading.Event()
+    thread = threading.Thread(target=run_router, args=(stop, [endpoint], ready), daemon=True)
+    thread.start()
+    if not ready.wait(10):
+        raise RuntimeError(f"embedded router did not start on {endpoint}")
+    try:
+        yield endpoint
+    finally:
+        stop.set()
+        thread.join(5)
+
+
+@pytest.fixture()
+def bus(router_endpoint: str) -> BusSettings:
+    """Client settings that reach the module's router."""
+    return BusSettings(mode="client", connect=[router_endpoint], connect_timeout_ms=3000)
+
+
+@pytest.fixture()
+def bus_env(router_endpoint: str) -> dict[str, str]:
+    """Environment for a subprocess that should join the module's router."""
+    env = dict(os.environ)
+    env.update({"BIVLA_ZENOH_MODE": "client", "BIVLA_ZENOH_CONNECT": router_endpoint})
+    return env
