@@ -20,6 +20,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "bivla.cli.topics",
     "bivla.cli.echo",
     "bivla.cli.router",
+    "bivla.cli.bench",
     "services.simulator.cli",
 )
 

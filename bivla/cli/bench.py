@@ -1,0 +1,22 @@
+"""``bivla bench <target>``: benchmarks that print JSON (medians and ratios, never unit tests).
+
+Each target lives beside the code it measures, in a module exposing ``register(subparsers)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+BENCH_MODULES: tuple[str, ...] = ()
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "bench",
+        help="run a benchmark and print JSON",
+        description="Benchmarks of the running system; each prints one JSON document.",
+    )
+    targets = parser.add_subparsers(dest="target", required=True, metavar="TARGET")
+    for name in BENCH_MODULES:
+        importlib.import_module(name).register(targets)
