@@ -77,6 +77,16 @@ def control(action: ControlAction | str, robot: str = DEFAULT_ROBOT) -> str:
     return f"{ROOT}/{segment(robot, 'robot')}/control/{ControlAction(action).value}"
 
 
+def control_all(robot: str = DEFAULT_ROBOT) -> str:
+    """Every control action of one robot: ``bivla/{robot}/control/*`` (the robot serves this)."""
+    return f"{ROOT}/{segment(robot, 'robot')}/control/*"
+
+
+def action_of_control_key(key: str) -> str:
+    """``bivla/omx0/control/reset`` -> ``reset``."""
+    return key.rsplit("/", 1)[-1]
+
+
 def robot_wildcard(robot: str = DEFAULT_ROBOT) -> str:
     """Everything one robot publishes: ``bivla/{robot}/**``."""
     return f"{ROOT}/{segment(robot, 'robot')}/**"

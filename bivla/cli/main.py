@@ -22,6 +22,10 @@ COMMAND_MODULES: tuple[str, ...] = (
     "bivla.cli.router",
     "bivla.cli.bench",
     "services.simulator.cli",
+    "services.recorder.cli",
+    "services.controller.robot_cli",
+    "services.controller.replay_cli",
+    "services.language.cli",
 )
 
 

@@ -1,0 +1,144 @@
+"""The chunk executor: turns the policy's 100 Hz action chunks into a 1 kHz leader reference.
+
+Pure logic (no zenoh, no simulator). Times are simulation seconds since the episode started.
+A chunk answered for an observation at time ``t`` holds rows for ``t + dt, t + 2 dt, ...``; each
+row is a leader state ``(3, 5)`` (angle, velocity, torque). The executor
+
+* keeps the rows of the latest chunks on a grid of 100 Hz slots,
+* interpolates linearly between slots to give the reference at any 1 kHz tick,
+* says when to ask for the next chunk (fewer than ``requery_s`` of future targets left),
+* optionally merges overlapping chunks with ACT's temporal ensembling (weights
+  ``exp(-m * i)``, ``i = 0`` for the oldest prediction of a slot, as in ACT),
+* reports itself stale when no fresh chunk arrived for ``stale_timeout_s`` or the targets ran
+  out, so the robot can hold the follower (the watchdog).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from bivla.errors import ConfigError
+from bivla.joints import N_JOINTS, STATE_DIM
+
+
+@dataclass(frozen=True)
+class ExecutorConfig:
+    """Settings of the chunk executor.
+
+    Attributes:
+        requery_s: ask for the next chunk when less than this many seconds of targets are left.
+        stale_timeout_s: no chunk for this long (s) while running -> stale (hold).
+        ensemble: merge overlapping chunks with temporal ensembling (else newest chunk wins).
+        ensemble_m: ACT's ``m`` in ``exp(-m * i)``; larger trusts older predictions more.
+    """
+
+    requery_s: float = 0.2
+    stale_timeout_s: float = 1.0
+    ensemble: bool = False
+    ensemble_m: float = 0.01
+
+    def validate(self) -> ExecutorConfig:
+        for name in ("requery_s", "stale_timeout_s"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"executor {name}={getattr(self, name)!r}: must be > 0 s")
+        if self.ensemble_m < 0:
+            raise ConfigError(f"executor ensemble_m={self.ensemble_m!r}: must be >= 0")
+        return self
+
+
+class ChunkExecutor:
+    """Schedules chunk requests and serves the interpolated leader reference."""
+
+    def __init__(self, config: ExecutorConfig | None = None) -> None:
+        self.config = (config or ExecutorConfig()).validate()
+        self._dt: float | None = None
+        self._slots: dict[int, list[np.ndarray]] = {}
+        self._last_arrival: float | None = None
+        self._in_flight: bool = False
+        self.chunks_received = 0
+
+    def reset(self) -> None:
+        """Forget every target (a new episode)."""
+        self.__init__(self.config)  # type: ignore[misc]
+
+    @property
+    def in_flight(self) -> bool:
+        return self._in_flight
+
+    def mark_requested(self) -> None:
+        """A request was sent; no other until its chunk (or :meth:`request_failed`) arrives."""
+        self._in_flight = True
+
+    def request_failed(self) -> None:
+        self._in_flight = False
+
+    def add_chunk(self, time: float, dt: float, actions: np.ndarray, now: float) -> None:
+        """Store a chunk answered for an observation at ``time`` (s); ``actions`` is ``(k, 15)``.
+
+        Rows whose slot already lies in the past of ``now`` are kept for interpolation only.
+        """
+        if actions.ndim != 2 or actions.shape[1] != STATE_DIM or not np.isfinite(actions).all():
+            raise ValueError(f"chunk must be finite (k, {STATE_DIM}), got {actions.shape}")
+        if self._dt is None:
+            self._dt = dt
+        elif not math.isclose(dt, self._dt, rel_tol=1e-6):
+            raise ValueError(f"chunk dt {dt} differs from the episode's {self._dt}")
+        first = round(time / dt) + 1
+        if not self.config.ensemble:
+            self._slots = {n: v for n, v in self._slots.items() if n < first}
+        for i, row in enumerate(actions):
+            self._slots.setdefault(first + i, []).append(row.reshape(3, N_JOINTS))
+        self._drop_old(now)
+        self._last_arrival = now
+        self._in_flight = False
+        self.chunks_received += 1
+
+    def _drop_old(self, now: float) -> None:
+        if self._dt is not None:
+            keep_from = math.floor(now / self._dt) - 1
+            self._slots = {n: v for n, v in self._slots.items() if n >= keep_from}
+
+    def remaining_s(self, now: float) -> float:
+        """Seconds of future targets left after ``now``."""
+        if not self._slots or self._dt is None:
+            return 0.0
+        return max(0.0, max(self._slots) * self._dt - now)
+
+    def needs_request(self, now: float) -> bool:
+        """True when a chunk should be requested now (none in flight, few targets left)."""
+        return not self._in_flight and self.remaining_s(now) < self.config.requery_s
+
+    def is_stale(self, now: float) -> bool:
+        """True when the targets ran out or no chunk arrived within the stale timeout."""
+        if self._last_arrival is None:
+            return False
+        timed_out = now - self._last_arrival > self.config.stale_timeout_s
+        return timed_out or self.remaining_s(now) <= 0.0
+
+    def reference(self, now: float) -> np.ndarray | None:
+        """The leader reference ``(3, 5)`` at ``now`` (linear between 100 Hz slots), or ``None``
+        before the first chunk."""
+        if not self._slots or self._dt is None:
+            return None
+        # Slots are contiguous: every chunk fills a run of slots that starts right after the
+        # observation and overlaps or follows the previous one.
+        position = now / self._dt
+        first, last = min(self._slots), max(self._slots)
+        lo = min(max(math.floor(position), first), last)
+        hi = min(lo + 1, last)
+        a, b = self._value(lo), self._value(hi)
+        if hi == lo:
+            return a
+        w = min(max((position - lo) / (hi - lo), 0.0), 1.0)
+        return (1.0 - w) * a + w * b
+
+    def _value(self, slot: int) -> np.ndarray:
+        predictions = self._slots[slot]
+        if len(predictions) == 1 or not self.config.ensemble:
+            return predictions[-1]
+        weights = np.exp(-self.config.ensemble_m * np.arange(len(predictions)))
+        weights /= weights.sum()
+        return np.tensordot(weights, np.stack(predictions), axes=1)

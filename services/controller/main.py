@@ -1,0 +1,71 @@
+"""Entry point of the robot service: settings -> session -> declarations -> 1 kHz loop.
+
+Run as ``python -m services.controller`` or ``bivla robot``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from collections.abc import Sequence
+
+from bivla import keys
+from bivla.bus import BusSettings, Presence, Service, open_session
+from bivla.cli.bus_args import bus_settings_from
+from bivla.lifecycle import shutdown_on_signals
+from bivla.messages import ControlRequest
+from bivla.settings import load_settings
+from services.controller.robot import Robot
+from services.controller.robot_cli import add_arguments
+from services.controller.robot_settings import RobotSettings
+from services.controller.transport import ControlHandler, Outbox, PolicyLink
+
+log = logging.getLogger("bivla.robot")
+
+
+def serve(args: argparse.Namespace) -> int:
+    settings = load_settings(
+        RobotSettings,
+        robot=args.robot,
+        clock=args.clock,
+        task=args.task,
+        condition=args.condition,
+        seed=args.seed,
+    )
+    bus: BusSettings = bus_settings_from(args)
+    with shutdown_on_signals() as stop, open_session(bus) as session:
+        outbox = Outbox(session, settings.robot)
+        policy = PolicyLink(session, settings.policy_timeout_s)
+        robot = Robot(settings, outbox, policy)
+        handler = ControlHandler(
+            session, robot.submit, robot.status_snapshot, settings.language_timeout_s
+        )
+        try:
+            with (
+                Service(
+                    session, keys.control_all(settings.robot), ControlRequest, handler, workers=2
+                ),
+                Presence(session, "robot", settings.robot) as presence,
+            ):
+                log.info("robot %s up (%s clock)", settings.robot, settings.clock)
+                robot.run(stop, progress=presence.beat)
+        finally:
+            robot.close()
+            policy.close()
+            outbox.close()
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m services.controller",
+        description="The robot service: simulator + 1 kHz "
+        "bilateral controller on the Zenoh network.",
+    )
+    add_arguments(parser)
+    parser.add_argument("--log-level", default="INFO")
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s"
+    )
+    return serve(args)

@@ -1,0 +1,412 @@
+"""The robot: one simulated leader/follower workcell under 1 kHz bilateral control.
+
+:class:`Robot` owns the simulator and the controller and is driven from one thread (the loop):
+``run(stop)`` paces ticks, executes queued control commands between ticks, publishes every
+joint sample, camera frames every camera period and events through an :class:`Outputs`, and in
+``autonomous`` episodes feeds the chunk executor from a :class:`PolicyLink`. Nothing here
+imports zenoh: :mod:`services.controller.transport` supplies the outputs and links.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import threading
+import time
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+
+from bivla.bus import RequestError
+from bivla.errors import BivlaError
+from bivla.messages import (
+    ActionChunk,
+    ControlAction,
+    ControlRequest,
+    Event,
+    EventKind,
+    Frame,
+    FrameEncoding,
+    JointSample,
+    Observation,
+    Outcome,
+    RobotMode,
+    RobotStatus,
+)
+from services.controller.commands import CommandQueue
+from services.controller.controller import FOLLOWER, LEADER
+from services.controller.episode import (
+    AutonomousEpisode,
+    Episode,
+    EpisodeInfo,
+    Progress,
+    TeleopEpisode,
+)
+from services.controller.executor import ChunkExecutor
+from services.controller.frames import FrameSettings, FrameSource
+from services.controller.looptimer import ClockMode, LoopTimer
+from services.controller.modes import Mode
+from services.controller.robot_settings import RobotSettings
+from services.controller.scene import Scene, load_scene
+
+log = logging.getLogger(__name__)
+
+
+class Outputs(Protocol):
+    """Where the robot's messages go (a Zenoh publisher thread, or a list in tests)."""
+
+    def joints(self, sample: JointSample) -> None: ...
+    def frame(self, frame: Frame) -> None: ...
+    def event(self, event: Event) -> None: ...
+
+
+class PolicyLink(Protocol):
+    """How chunks are asked for. ``submit`` must not block (realtime); ``request`` blocks."""
+
+    def submit(
+        self, observation: Observation, done: Callable[[ActionChunk | None, str | None], None]
+    ) -> None: ...
+    def request(self, observation: Observation, timeout: float) -> ActionChunk: ...
+
+
+class Robot:
+    """The robot service's logic. See the module docstring; all methods but :meth:`submit`
+    and :meth:`status_snapshot` belong to the loop thread."""
+
+    def __init__(
+        self, settings: RobotSettings, outputs: Outputs, policy: PolicyLink | None = None
+    ) -> None:
+        self.settings = settings
+        self.outputs = outputs
+        self.policy = policy
+        self.commands = CommandQueue()
+        self.timer = LoopTimer(ClockMode.REALTIME, capacity=120_000)
+        self.executor = ChunkExecutor(settings.executor())
+        self.seq = 0
+        self.episode: Episode | None = None
+        self.episodes_run = 0
+        self.last_outcome: Outcome | None = None
+        self.instruction: tuple[str, np.ndarray | None, str | None] | None = None
+        self._chunks: collections.deque[tuple[ActionChunk | None, str | None]] = collections.deque()
+        self._last_mode: Mode | None = None
+        self._status: RobotStatus | None = None
+        self._frame_every = max(1, round(settings.camera_period_s / 0.001))
+        self.scene: Scene = load_scene(settings.task, settings.condition, settings.seed, self.timer)
+        self.frames = self._frame_source()
+        self._publish_status()
+
+    # -- public, any thread -----------------------------------------------------------------
+    def submit(self, action: ControlAction, request: ControlRequest):
+        """Queue a control command for the loop thread; returns a future of RobotStatus."""
+        return self.commands.submit(action, request)
+
+    def status_snapshot(self) -> RobotStatus:
+        """The status as of the last tick (safe from any thread)."""
+        return self._status  # type: ignore[return-value]
+
+    # -- the loop ---------------------------------------------------------------------------
+    def run(
+        self,
+        stop: threading.Event,
+        max_ticks: int | None = None,
+        progress: Callable[[], None] | None = None,
+    ) -> None:
+        """Tick until ``stop`` is set (or ``max_ticks`` ticks ran); ``progress`` is called
+        every 100 ticks (the service's heartbeat)."""
+        timer, ticks = self.timer, 0
+        timer.start()
+        while not stop.is_set() and (max_ticks is None or ticks < max_ticks):
+            lockstep = self.settings.clock == "lockstep" and self.episode is not None
+            timer.mode = ClockMode.LOCKSTEP if lockstep else ClockMode.REALTIME
+            timer.wait()
+            self.commands.drain(self.execute)
+            self.tick()
+            timer.done()
+            ticks += 1
+            if progress is not None and ticks % 100 == 0:
+                progress()
+
+    def tick(self) -> None:
+        """One 1 kHz period: leader side, controller + physics, outputs, judge."""
+        progress = Progress()
+        episode = self.episode
+        if isinstance(episode, AutonomousEpisode):
+            self._feed_executor(episode)
+        if episode is not None:
+            episode.before_tick(progress)
+        self.scene.loop.tick()
+        self.seq += 1
+        if episode is not None:
+            episode.after_tick(progress)
+        self._publish_tick()
+        self._report(progress)
+
+    def _publish_tick(self) -> None:
+        controller, episode = self.scene.controller, self.episode
+        episode_id = episode.info.id if episode is not None else None
+        self.outputs.joints(
+            JointSample(
+                time=self.scene.workcell.time,
+                seq=self.seq,
+                mode=RobotMode(controller.mode.value),
+                leader=controller.joint_state(LEADER),
+                follower=controller.joint_state(FOLLOWER),
+                episode=episode_id,
+            )
+        )
+        if self.seq % self._frame_every == 0:
+            self.frames.capture(episode_id)
+        if controller.mode is not self._last_mode:
+            self._last_mode = controller.mode
+            self._event(
+                EventKind.MODE_CHANGED,
+                mode=RobotMode(controller.mode.value),
+                reason=controller.fault_reason or "",
+            )
+            self._publish_status()
+
+    def _report(self, progress: Progress) -> None:
+        for phase, _ in progress.phases:
+            self._event(EventKind.PHASE, phase=phase)
+        if progress.watchdog:
+            self._event(EventKind.WATCHDOG, reason=progress.watchdog)
+        controller = self.scene.controller
+        if controller.mode is Mode.FAULT and self.episode is not None:
+            self._event(EventKind.FAULT, reason=controller.fault_reason or "fault")
+            self._end_episode(Outcome.FAULT, controller.fault_reason or "fault")
+        elif progress.outcome is not None:
+            self._end_episode(progress.outcome, "")
+        if progress.phases:
+            self._publish_status()
+
+    # -- autonomous -------------------------------------------------------------------------
+    def _feed_executor(self, episode: AutonomousEpisode) -> None:
+        while self._chunks:
+            chunk, error = self._chunks.popleft()
+            if error:
+                log.warning("policy request failed: %s", error)
+            episode.receive(chunk)
+        observation = episode.want_request()
+        if observation is None:
+            return
+        if self.policy is None:
+            episode.receive(None)
+        elif self.settings.clock == "lockstep":
+            self._request_blocking(episode, observation)
+        else:
+            self.policy.submit(observation, lambda c, e: self._chunks.append((c, e)))
+
+    def _request_blocking(self, episode: AutonomousEpisode, observation: Observation) -> None:
+        try:
+            chunk = self.policy.request(observation, self.settings.policy_timeout_s)
+        except BivlaError as exc:
+            log.warning("policy request failed: %s", exc)
+            episode.receive(None)
+            return
+        episode.receive(chunk)
+
+    def build_observation(self, now: float, seq: int) -> Observation:
+        """The policy's view now: follower state, latest frames, instruction embedding."""
+        frames = self.frames.latest()
+        if len(frames) < 2:
+            self.frames.capture(self.episode.info.id if self.episode else None)
+            frames = self.frames.latest()
+        text, embedding, encoder = self.instruction or ("", None, None)
+        return Observation(
+            robot=self.settings.robot,
+            episode=self.episode.info.id if self.episode else "",
+            seq=seq,
+            time=now,
+            follower=self.scene.controller.joint_state(FOLLOWER),
+            overhead=frames["overhead"],
+            gripper=frames["gripper"],
+            instruction=text,
+            embedding=embedding,
+            encoder=encoder,
+        )
+
+    # -- commands (loop thread) -------------------------------------------------------------
+    def execute(self, action: ControlAction, request: ControlRequest) -> RobotStatus:
+        """Carry out one control command; raises :class:`RequestError` to refuse it."""
+        handlers = {
+            ControlAction.RESET: self._reset,
+            ControlAction.START: self._start,
+            ControlAction.STOP: self._stop,
+            ControlAction.ESTOP: self._estop,
+            ControlAction.CLEAR_FAULT: self._clear_fault,
+            ControlAction.SET_INSTRUCTION: self._set_instruction,
+            ControlAction.STATUS: lambda r: None,
+        }
+        handlers[action](request)
+        return self._publish_status()
+
+    def _reset(self, request: ControlRequest) -> None:
+        if self.episode is not None:
+            raise RequestError(
+                f"episode {self.episode.info.id} is running; stop it first", code="busy"
+            )
+        self._refuse_in_fault("reset")
+        task = request.task or self.scene.info.task
+        condition = request.condition or self.scene.info.condition
+        seed = 0 if request.seed is None else request.seed
+        if seed < 0:
+            raise RequestError(f"seed must be >= 0, got {seed}")
+        try:
+            scene = load_scene(task, condition, seed, self.timer, previous=self.scene)
+        except BivlaError as exc:
+            raise RequestError(str(exc)) from None
+        if scene.workcell is not self.scene.workcell:
+            self.frames.close()
+            self.scene = scene
+            self.frames = self._frame_source()
+        else:
+            self.scene = scene
+        self.instruction = None
+        self._last_mode = None
+        self._event(EventKind.RESET, detail={"task": task, "condition": condition, "seed": seed})
+
+    def _start(self, request: ControlRequest) -> None:
+        mode = Mode((request.mode or RobotMode.TELEOP).value)
+        if self.episode is not None:
+            raise RequestError(f"episode {self.episode.info.id} is already running", code="busy")
+        self._refuse_in_fault("start an episode")
+        if mode not in (Mode.TELEOP, Mode.AUTONOMOUS):
+            raise RequestError(f"an episode runs in teleop or autonomous, not {mode.value}")
+        if self.scene.used:
+            raise RequestError("this scene already ran an episode; reset it first")
+        if mode is Mode.AUTONOMOUS and self.policy is None:
+            raise RequestError("no policy link: autonomous episodes need a policy service")
+        self.scene.used = True
+        self.episodes_run += 1
+        info = self._episode_info(mode)
+        if mode is Mode.TELEOP:
+            self.episode = TeleopEpisode(self.scene, info)
+        else:
+            self._chunks.clear()
+            self.episode = AutonomousEpisode(
+                self.scene,
+                info,
+                self.executor,
+                self.build_observation,
+                self.settings.stale_timeout_s,
+            )
+        self._event(EventKind.EPISODE_STARTED, detail=info.detail())
+
+    def _episode_info(self, mode: Mode) -> EpisodeInfo:
+        ep = self.scene.info
+        text = self.instruction[0] if self.instruction else ep.instruction
+        stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime())
+        episode_id = f"{stamp}-{ep.task}-{ep.condition}-s{ep.seed}-{self.episodes_run:04d}"
+        return EpisodeInfo(
+            episode_id, mode, ep.task, ep.condition, ep.seed, text, self.scene.workcell.time
+        )
+
+    def _stop(self, request: ControlRequest) -> None:
+        if self.episode is None:
+            raise RequestError("no episode is running")
+        self._end_episode(Outcome.STOPPED, "stopped by request")
+
+    def _estop(self, request: ControlRequest) -> None:
+        self.scene.controller.fault("e-stop")
+        self._event(EventKind.FAULT, reason="e-stop")
+        if self.episode is not None:
+            self._end_episode(Outcome.FAULT, "e-stop")
+
+    def _clear_fault(self, request: ControlRequest) -> None:
+        if self.scene.controller.mode is not Mode.FAULT:
+            raise RequestError("the robot is not in fault")
+        self.scene.controller.reset_fault()
+        self._event(EventKind.FAULT_CLEARED)
+
+    def _set_instruction(self, request: ControlRequest) -> None:
+        if not request.text:
+            raise RequestError("set_instruction needs a non-empty text")
+        if request.embedding is not None and not request.encoder:
+            raise RequestError("an embedding needs the name of its encoder")
+        self.instruction = (request.text, request.embedding, request.encoder)
+        self._event(
+            EventKind.INSTRUCTION,
+            reason=request.text,
+            detail={"encoder": request.encoder or "", "id": request.instruction_id or ""},
+        )
+
+    def _refuse_in_fault(self, what: str) -> None:
+        controller = self.scene.controller
+        if controller.mode is Mode.FAULT:
+            raise RequestError(
+                f"cannot {what}: the robot is in fault ({controller.fault_reason});"
+                " clear the fault first",
+                code="fault",
+            )
+
+    # -- helpers ----------------------------------------------------------------------------
+    def _end_episode(self, outcome: Outcome, reason: str) -> None:
+        episode = self.episode
+        if episode is None:
+            return
+        episode.close()
+        self.episode = None
+        self.last_outcome = outcome
+        if self.scene.controller.mode in (Mode.TELEOP, Mode.AUTONOMOUS):
+            self.scene.controller.set_mode(Mode.HOLD)
+        self._event(
+            EventKind.EPISODE_ENDED,
+            episode=episode.info.id,
+            outcome=outcome,
+            reason=reason,
+            detail={**episode.info.detail(), "duration": round(episode.now(), 3)},
+        )
+        self._publish_status()
+
+    def _event(self, kind: EventKind, episode: str | None = None, **fields) -> None:
+        if episode is None and self.episode is not None:
+            episode = self.episode.info.id
+        self.outputs.event(
+            Event(
+                time=self.scene.workcell.time,
+                wall_time=time.time(),
+                robot=self.settings.robot,
+                kind=kind,
+                episode=episode,
+                **fields,
+            )
+        )
+
+    def _publish_status(self) -> RobotStatus:
+        scene, episode = self.scene, self.episode
+        controller = scene.controller
+        text, _, encoder = self.instruction or (None, None, None)
+        self._status = RobotStatus(
+            robot=self.settings.robot,
+            mode=RobotMode(controller.mode.value),
+            clock=self.settings.clock,
+            sim_time=scene.workcell.time,
+            task=scene.info.task,
+            condition=scene.info.condition,
+            seed=scene.info.seed,
+            episode=episode.info.id if episode else None,
+            phase=episode.phase if episode else None,
+            instruction=text or scene.info.instruction,
+            encoder=encoder,
+            last_outcome=self.last_outcome,
+            fault_reason=controller.fault_reason,
+        )
+        return self._status
+
+    def _frame_source(self) -> FrameSource:
+        s = self.settings
+        frame_settings = FrameSettings(
+            s.camera_width, s.camera_height, FrameEncoding(s.camera_encoding), s.jpeg_quality
+        )
+        return FrameSource(
+            self.scene.workcell,
+            frame_settings,
+            self.outputs.frame,
+            asynchronous=s.clock == "realtime",
+        )
+
+    def close(self) -> None:
+        if self.episode is not None:
+            self._end_episode(Outcome.STOPPED, "robot shutting down")
+        self.frames.close()

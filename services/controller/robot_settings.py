@@ -1,0 +1,63 @@
+"""Settings of the robot service (environment prefix ``BIVLA_ROBOT_``), read once at start."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from bivla import keys
+from services.controller.executor import ExecutorConfig
+
+
+class RobotSettings(BaseSettings):
+    """How the robot (simulator + 1 kHz controller) runs.
+
+    Attributes:
+        robot: robot id in every key (``bivla/{robot}/...``).
+        clock: ``realtime`` (1 kHz wall clock; policy latency is real) or ``lockstep`` (episodes
+            run as fast as the CPU allows and wait for each policy reply; idle time is paced
+            at 1 kHz either way).
+        task, condition, seed: the scene loaded at start-up.
+        camera_width, camera_height: published image size, px (native 640x360).
+        camera_encoding: ``jpeg`` or ``raw`` RGB. jpeg_quality: 1..100.
+        camera_period_s: camera period in sim time, s (0.01 = 100 Hz).
+        requery_s, stale_timeout_s, ensemble, ensemble_m: the chunk executor (see
+            :class:`~services.controller.executor.ExecutorConfig`).
+        policy_timeout_s: wall time a lockstep episode waits for a chunk before the watchdog
+            holds the follower, s.
+        language_timeout_s: wall time to wait for an embedding from the language service, s.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="BIVLA_ROBOT_", extra="forbid")
+
+    robot: str = keys.DEFAULT_ROBOT
+    clock: Literal["realtime", "lockstep"] = "realtime"
+    task: str = "two-target"
+    condition: str = "up"
+    seed: int = Field(0, ge=0)
+    camera_width: int = Field(224, ge=16, le=1920)
+    camera_height: int = Field(126, ge=16, le=1080)
+    camera_encoding: Literal["jpeg", "raw"] = "jpeg"
+    jpeg_quality: int = Field(90, ge=1, le=100)
+    camera_period_s: float = Field(0.01, gt=0, le=1.0)
+    requery_s: float = Field(0.2, gt=0)
+    stale_timeout_s: float = Field(1.0, gt=0)
+    ensemble: bool = False
+    ensemble_m: float = Field(0.01, ge=0)
+    policy_timeout_s: float = Field(2.0, gt=0)
+    language_timeout_s: float = Field(2.0, gt=0)
+
+    @field_validator("robot")
+    @classmethod
+    def _robot(cls, value: str) -> str:
+        return keys.segment(value, "robot")
+
+    def executor(self) -> ExecutorConfig:
+        return ExecutorConfig(
+            requery_s=self.requery_s,
+            stale_timeout_s=self.stale_timeout_s,
+            ensemble=self.ensemble,
+            ensemble_m=self.ensemble_m,
+        )

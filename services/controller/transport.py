@@ -1,0 +1,189 @@
+"""The robot's Zenoh side: publishing off the tick path, policy and language links, control.
+
+The loop thread only pushes messages into a bounded :class:`~bivla.bus.Inbox`; a publisher
+thread encodes and puts them, so a slow network never makes a tick late (a full outbox drops
+the oldest message and counts it).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable
+
+import zenoh
+
+from bivla import keys
+from bivla.bus import Inbox, RequestError, request
+from bivla.codec import encode
+from bivla.errors import BivlaError
+from bivla.keys import CAMERAS
+from bivla.messages import (
+    ActionChunk,
+    ControlAction,
+    ControlReply,
+    ControlRequest,
+    EmbedReply,
+    EmbedRequest,
+    Event,
+    Frame,
+    JointSample,
+    Message,
+    Observation,
+)
+
+log = logging.getLogger(__name__)
+
+
+class Outbox:
+    """Publishes the robot's joints, frames and events from a thread of its own."""
+
+    def __init__(self, session: zenoh.Session, robot: str, capacity: int = 50_000) -> None:
+        block, drop = zenoh.CongestionControl.BLOCK, zenoh.CongestionControl.DROP
+        self._joints = session.declare_publisher(
+            keys.joints(robot), congestion_control=block, express=True
+        )
+        self._events = session.declare_publisher(
+            keys.events(robot),
+            congestion_control=block,
+            express=True,
+            priority=zenoh.Priority.INTERACTIVE_HIGH,
+        )
+        self._cameras = {
+            name: session.declare_publisher(keys.camera(name, robot), congestion_control=drop)
+            for name in CAMERAS
+        }
+        self._inbox: Inbox[Message] = Inbox(capacity)
+        self.published = 0
+        self._thread = threading.Thread(target=self._run, name="outbox", daemon=True)
+        self._thread.start()
+
+    @property
+    def dropped(self) -> int:
+        return self._inbox.stats.dropped
+
+    def joints(self, sample: JointSample) -> None:
+        self._inbox.push(sample)
+
+    def frame(self, frame: Frame) -> None:
+        self._inbox.push(frame)
+
+    def event(self, event: Event) -> None:
+        self._inbox.push(event)
+
+    def _publisher(self, message: Message) -> zenoh.Publisher:
+        if isinstance(message, JointSample):
+            return self._joints
+        if isinstance(message, Frame):
+            return self._cameras[message.camera]
+        return self._events
+
+    def _run(self) -> None:
+        while True:
+            message = self._inbox.pop()
+            if message is None:
+                if self._inbox.closed:
+                    return
+                continue
+            try:
+                self._publisher(message).put(encode(message))
+                self.published += 1
+            except zenoh.ZError as exc:
+                log.warning("could not publish a %s: %s", message.TYPE, exc)
+
+    def close(self) -> None:
+        """Publish what is queued (up to 2 s), then undeclare."""
+        self._inbox.close()
+        self._thread.join(2.0)
+        for publisher in (self._joints, self._events, *self._cameras.values()):
+            publisher.undeclare()
+
+
+class PolicyLink:
+    """Asks ``bivla/policy/chunk`` for chunks: ``submit`` on a worker thread (realtime) or
+    ``request`` blocking (lockstep)."""
+
+    def __init__(self, session: zenoh.Session, timeout: float) -> None:
+        self._session = session
+        self._timeout = timeout
+        self._inbox: Inbox[tuple[Observation, Callable]] = Inbox(4)
+        self._thread = threading.Thread(target=self._run, name="policy-link", daemon=True)
+        self._thread.start()
+
+    def submit(
+        self, observation: Observation, done: Callable[[ActionChunk | None, str | None], None]
+    ) -> None:
+        if not self._inbox.push((observation, done)):
+            done(None, "policy link queue full")
+
+    def request(self, observation: Observation, timeout: float) -> ActionChunk:
+        return request(self._session, keys.POLICY_CHUNK, observation, ActionChunk, timeout)
+
+    def _run(self) -> None:
+        while True:
+            item = self._inbox.pop()
+            if item is None:
+                if self._inbox.closed:
+                    return
+                continue
+            observation, done = item
+            try:
+                done(self.request(observation, self._timeout), None)
+            except BivlaError as exc:
+                done(None, str(exc))
+
+    def close(self) -> None:
+        self._inbox.close()
+        self._thread.join(self._timeout + 0.5)
+
+
+class ControlHandler:
+    """Serves ``bivla/{robot}/control/*``: validates, fetches a missing embedding from the
+    language service, hands the command to the loop thread and waits for its result."""
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        submit: Callable,
+        status: Callable,
+        language_timeout: float,
+        command_timeout: float = 10.0,
+    ) -> None:
+        self._session = session
+        self._submit = submit
+        self._status = status
+        self._language_timeout = language_timeout
+        self._command_timeout = command_timeout
+
+    def __call__(self, request_message: ControlRequest, key: str) -> ControlReply:
+        name = keys.action_of_control_key(key)
+        try:
+            action = ControlAction(name)
+        except ValueError:
+            known = ", ".join(a.value for a in ControlAction)
+            raise RequestError(f"unknown control action {name!r}; actions are {known}") from None
+        try:
+            if action is ControlAction.SET_INSTRUCTION:
+                request_message = self._with_embedding(request_message)
+            status = self._submit(action, request_message).result(self._command_timeout)
+        except RequestError as exc:
+            return ControlReply(ok=False, action=action, status=self._status(), error=str(exc))
+        return ControlReply(ok=True, action=action, status=status)
+
+    def _with_embedding(self, message: ControlRequest) -> ControlRequest:
+        if message.embedding is not None or not message.text:
+            return message
+        try:
+            reply = request(
+                self._session,
+                keys.LANGUAGE_EMBED,
+                EmbedRequest(texts=[message.text]),
+                EmbedReply,
+                self._language_timeout,
+            )
+        except BivlaError as exc:
+            raise RequestError(
+                f"no embedding for {message.text!r}: the language service did not answer ({exc})",
+                code="unavailable",
+            ) from None
+        return message.replace(embedding=reply.vectors[0], encoder=reply.encoder)

@@ -1,0 +1,103 @@
+"""The chunk executor: scheduling, 1 kHz interpolation, ensembling and the stale watchdog."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bivla.errors import ConfigError
+from services.controller.executor import ChunkExecutor, ExecutorConfig
+
+DT = 0.01
+
+
+def ramp(start_time: float, k: int, offset: float = 0.0) -> np.ndarray:
+    """A chunk whose every value equals its row's target time (+ offset): easy to check."""
+    times = start_time + DT * np.arange(1, k + 1) + offset
+    return np.repeat(times[:, None], 15, axis=1)
+
+
+def test_no_reference_before_the_first_chunk_and_a_request_is_due() -> None:
+    executor = ChunkExecutor()
+    assert executor.reference(0.0) is None
+    assert executor.needs_request(0.0)
+    assert not executor.is_stale(0.0)
+
+
+def test_reference_interpolates_linearly_between_100hz_slots() -> None:
+    executor = ChunkExecutor()
+    executor.add_chunk(0.0, DT, ramp(0.0, 50), now=0.0)
+    for now in (0.0105, 0.0137, 0.2049, 0.31):
+        ref = executor.reference(now)
+        assert ref.shape == (3, 5)
+        np.testing.assert_allclose(ref, now, atol=1e-12)
+
+
+def test_before_the_first_row_the_first_target_holds() -> None:
+    executor = ChunkExecutor()
+    executor.add_chunk(0.5, DT, ramp(0.5, 10), now=0.5)
+    np.testing.assert_allclose(executor.reference(0.5), 0.51)
+
+
+def test_after_the_last_row_the_last_target_holds_and_it_is_stale() -> None:
+    executor = ChunkExecutor()
+    executor.add_chunk(0.0, DT, ramp(0.0, 10), now=0.0)
+    np.testing.assert_allclose(executor.reference(0.5), 0.10)
+    assert executor.is_stale(0.5)
+
+
+def test_next_request_is_due_when_few_targets_are_left() -> None:
+    executor = ChunkExecutor(ExecutorConfig(requery_s=0.2))
+    executor.mark_requested()
+    assert not executor.needs_request(0.0)  # one in flight
+    executor.add_chunk(0.0, DT, ramp(0.0, 50), now=0.0)
+    assert not executor.needs_request(0.29)  # 0.21 s left
+    assert executor.needs_request(0.31)  # 0.19 s left
+
+
+def test_a_new_chunk_replaces_the_future_of_the_old_one() -> None:
+    executor = ChunkExecutor()
+    executor.add_chunk(0.0, DT, ramp(0.0, 50), now=0.0)
+    executor.add_chunk(0.3, DT, ramp(0.3, 50, offset=100.0), now=0.3)
+    np.testing.assert_allclose(executor.reference(0.4), 100.4)
+    assert executor.remaining_s(0.3) == pytest.approx(0.5)
+
+
+def test_temporal_ensembling_weights_older_predictions_as_act_does() -> None:
+    m = 0.5
+    executor = ChunkExecutor(ExecutorConfig(ensemble=True, ensemble_m=m))
+    executor.add_chunk(0.0, DT, ramp(0.0, 50), now=0.0)
+    executor.add_chunk(0.1, DT, ramp(0.1, 50, offset=1.0), now=0.1)
+    w_old, w_new = 1.0, np.exp(-m)
+    expected = (w_old * 0.2 + w_new * 1.2) / (w_old + w_new)
+    np.testing.assert_allclose(executor.reference(0.2), expected)
+    # slots only the newer chunk covers take its value
+    np.testing.assert_allclose(executor.reference(0.55), 1.55)
+
+
+def test_stale_when_no_chunk_arrives_in_time() -> None:
+    executor = ChunkExecutor(ExecutorConfig(stale_timeout_s=0.25))
+    executor.add_chunk(0.0, DT, ramp(0.0, 100), now=0.0)
+    assert not executor.is_stale(0.2)
+    assert executor.is_stale(0.26)
+
+
+def test_bad_chunks_are_refused() -> None:
+    executor = ChunkExecutor()
+    with pytest.raises(ValueError, match="finite"):
+        executor.add_chunk(0.0, DT, np.full((5, 15), np.nan), now=0.0)
+    executor.add_chunk(0.0, DT, ramp(0.0, 5), now=0.0)
+    with pytest.raises(ValueError, match="dt"):
+        executor.add_chunk(0.0, 0.02, ramp(0.0, 5), now=0.0)
+
+
+def test_reset_forgets_everything() -> None:
+    executor = ChunkExecutor()
+    executor.add_chunk(0.0, DT, ramp(0.0, 5), now=0.0)
+    executor.reset()
+    assert executor.reference(0.01) is None and executor.chunks_received == 0
+
+
+def test_config_is_validated() -> None:
+    with pytest.raises(ConfigError, match="requery_s"):
+        ExecutorConfig(requery_s=0).validate()
