@@ -11,7 +11,7 @@ import zenoh
 from bivla.bus.inbox import Inbox, InboxStats, Overflow
 from bivla.codec import decode, encode
 from bivla.errors import BivlaError, DecodeError, NoReplyError, RemoteError
-from bivla.messages import Empty, ErrorReply, Message
+from bivla.messages import ErrorReply, Message
 
 log = logging.getLogger(__name__)
 
@@ -31,8 +31,8 @@ Handler = Callable[[Message, str], Message]
 class Service:
     """A queryable whose requests are decoded and answered on worker threads.
 
-    Requests are decoded as ``request_type`` (an empty payload decodes as
-    :class:`~bivla.messages.Empty` when that is the request type). A handler returns the reply
+    Requests are decoded as ``request_type``; an empty payload stands for ``request_type()``
+    when every field has a default (e.g. :class:`~bivla.messages.Empty`). A handler returns the reply
     message or raises :class:`RequestError`; a malformed request gets ``bad_request``, a
     handler crash ``internal``, a full queue ``busy``. The service never dies of a request.
     """
@@ -104,9 +104,13 @@ class Service:
     def _decode(self, query: zenoh.Query) -> Message:
         payload = query.payload
         if payload is None or len(payload) == 0:
-            if self._type is Empty:
-                return Empty()
-            raise DecodeError(f"{self.key_expr} needs a {self._type.TYPE!r} payload, got none")
+            # No payload means "all defaults", for request types that have them all.
+            try:
+                return self._type()
+            except TypeError:
+                raise DecodeError(
+                    f"{self.key_expr} needs a {self._type.TYPE!r} payload, got none"
+                ) from None
         return decode(payload.to_bytes(), self._type)
 
     def close(self, timeout: float = 1.0) -> None:

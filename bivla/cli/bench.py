@@ -8,7 +8,9 @@ from __future__ import annotations
 import argparse
 import importlib
 
-BENCH_MODULES: tuple[str, ...] = ()
+BENCH_MODULES: tuple[str, ...] = (
+    "services.controller.bench",
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -63,6 +63,7 @@ class JointSample(Message):
         leader: leader joint state, ``(3, 5)``; torques are observer estimates.
         follower: follower joint state, ``(3, 5)``; torques are observer estimates.
         episode: id of the running episode, or ``None`` between episodes.
+        wall_time: Unix time the tick produced the sample, s (end-to-end latency; 0 if unknown).
     """
 
     TYPE = "joint_sample"
@@ -72,6 +73,7 @@ class JointSample(Message):
     leader: JointStateArray
     follower: JointStateArray
     episode: str | None = None
+    wall_time: float = 0.0
 
 
 @message

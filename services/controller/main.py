@@ -18,6 +18,7 @@ from bivla.settings import load_settings
 from services.controller.robot import Robot
 from services.controller.robot_cli import add_arguments
 from services.controller.robot_settings import RobotSettings
+from services.controller.runstats import run_stats, write_json
 from services.controller.transport import ControlHandler, Outbox, PolicyLink
 
 log = logging.getLogger("bivla.robot")
@@ -53,6 +54,11 @@ def serve(args: argparse.Namespace) -> int:
             robot.close()
             policy.close()
             outbox.close()
+            if args.stats_out is not None:
+                write_json(args.stats_out, run_stats(
+                    robot.timer.stats(), outbox.published, outbox.dropped,
+                    policy.round_trips_ms, policy.failures, robot.watchdog_holds,
+                    robot.episodes_run))
     return 0
 
 

@@ -86,6 +86,7 @@ class Robot:
         self.seq = 0
         self.episode: Episode | None = None
         self.episodes_run = 0
+        self.watchdog_holds = 0
         self.last_outcome: Outcome | None = None
         self.instruction: tuple[str, np.ndarray | None, str | None] | None = None
         self._chunks: collections.deque[tuple[ActionChunk | None, str | None]] = collections.deque()
@@ -153,6 +154,7 @@ class Robot:
                 leader=controller.joint_state(LEADER),
                 follower=controller.joint_state(FOLLOWER),
                 episode=episode_id,
+                wall_time=time.time(),
             )
         )
         if self.seq % self._frame_every == 0:
@@ -170,6 +172,7 @@ class Robot:
         for phase, _ in progress.phases:
             self._event(EventKind.PHASE, phase=phase)
         if progress.watchdog:
+            self.watchdog_holds += 1
             self._event(EventKind.WATCHDOG, reason=progress.watchdog)
         controller = self.scene.controller
         if controller.mode is Mode.FAULT and self.episode is not None:

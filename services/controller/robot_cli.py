@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from bivla.cli.bus_args import add_bus_arguments
 
@@ -17,6 +18,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", help="scene loaded at start (default two-target)")
     parser.add_argument("--condition", help="condition of that scene (default up)")
     parser.add_argument("--seed", type=int, help="seed of that scene (default 0)")
+    parser.add_argument("--stats-out", type=Path, metavar="JSON",
+                        help="at exit, write loop timing, publishing and chunk figures here")
     add_bus_arguments(parser)
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable
 
 import zenoh
@@ -106,6 +107,8 @@ class PolicyLink:
     def __init__(self, session: zenoh.Session, timeout: float) -> None:
         self._session = session
         self._timeout = timeout
+        self.round_trips_ms: list[float] = []
+        self.failures = 0
         self._inbox: Inbox[tuple[Observation, Callable]] = Inbox(4)
         self._thread = threading.Thread(target=self._run, name="policy-link", daemon=True)
         self._thread.start()
@@ -117,7 +120,14 @@ class PolicyLink:
             done(None, "policy link queue full")
 
     def request(self, observation: Observation, timeout: float) -> ActionChunk:
-        return request(self._session, keys.POLICY_CHUNK, observation, ActionChunk, timeout)
+        start = time.perf_counter()
+        try:
+            chunk = request(self._session, keys.POLICY_CHUNK, observation, ActionChunk, timeout)
+        except BivlaError:
+            self.failures += 1
+            raise
+        self.round_trips_ms.append((time.perf_counter() - start) * 1e3)
+        return chunk
 
     def _run(self) -> None:
         while True:

@@ -1,0 +1,200 @@
+"""``bivla bench robot``: the robot service in realtime under load, measured from outside.
+
+Starts an embedded router, a replay policy and the robot (``realtime``) as separate processes,
+subscribes to everything the robot publishes from this process, runs autonomous episodes
+back to back for ``--seconds``, then stops the robot and prints one JSON document: tick lateness
+(median, p99, share later than 0.5 ms, longest miss run), samples lost at the subscriber,
+end-to-end latency of a joint sample (tick -> subscriber callback) and the chunk query round
+trip with the replay policy (median, p99).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "robot",
+        help="robot service: loop timing, streaming, chunk RTT",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--seconds", type=float, default=60.0, help="measured run time, s")
+    parser.add_argument("--port", type=int, default=27700, help="loopback port of the router")
+    parser.add_argument("--json", action="store_true", help="print JSON only (no progress)")
+    parser.set_defaults(func=run)
+
+
+def _spawn(args: list[str], env: dict[str, str]) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "bivla.cli.main", *args],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _interrupt(process: subprocess.Popen) -> None:
+    if process.poll() is None:
+        process.send_signal(signal.SIGINT)
+        try:
+            process.wait(10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+
+
+class _Tap:
+    """Records (seq, tick wall time, receive time) of joint samples and frame counts."""
+
+    def __init__(self) -> None:
+        self.seq: list[int] = []
+        self.latency: list[float] = []
+        self.frames = 0
+        self.events: list[Any] = []
+
+    def joint(self, received) -> None:
+        self.seq.append(received.message.seq)
+        self.latency.append(received.received_at - received.message.wall_time)
+
+    def frame(self, received) -> None:
+        self.frames += 1
+
+
+def _episodes(session, seconds: float, say) -> dict[str, int]:
+    from bivla import keys
+    from bivla.bus import request
+    from bivla.messages import ControlReply, ControlRequest
+
+    outcomes: dict[str, int] = {}
+    end = time.monotonic() + seconds
+    seed = 0
+    while time.monotonic() < end:
+        reset = ControlRequest(task="two-target", condition="up", seed=seed)
+        request(session, keys.control("reset"), reset, ControlReply, timeout=10)
+        started = request(
+            session,
+            keys.control("start"),
+            ControlRequest(mode="autonomous"),
+            ControlReply,
+            timeout=10,
+        )
+        while time.monotonic() < end:
+            status = request(session, keys.control("status"), None, ControlReply, 10).status
+            if status.episode is None:
+                break
+            time.sleep(0.2)
+        last = request(session, keys.control("status"), None, ControlReply, 10).status
+        key = str(last.last_outcome) if started.ok and last.episode is None else "unfinished"
+        outcomes[key] = outcomes.get(key, 0) + 1
+        say(f"episode {seed}: {key}")
+        if last.episode is not None:
+            request(session, keys.control("stop"), None, ControlReply, timeout=10)
+        seed += 1
+    return outcomes
+
+
+def run(args: argparse.Namespace) -> int:
+    from bivla import keys
+    from bivla.bus import BusSettings, Subscription, open_session, run_router
+    from bivla.messages import Frame, JointSample
+    from services.controller.demo import scripted_demonstration
+    from services.controller.runstats import percentiles
+
+    def say(text: str) -> None:
+        if not args.json:
+            print(text, file=sys.stderr, flush=True)
+
+    endpoint = f"tcp/127.0.0.1:{args.port}"
+    env = {**os.environ, "BIVLA_ZENOH_CONNECT": endpoint, "BIVLA_ZENOH_MODE": "client"}
+    stop_router, ready = threading.Event(), threading.Event()
+    router = threading.Thread(target=run_router, args=(stop_router, [endpoint], ready), daemon=True)
+    router.start()
+    ready.wait(10)
+    tmp = Path(tempfile.mkdtemp(prefix="bivla-bench-"))
+    say("recording a scripted demonstration for the replay policy ...")
+    scripted_demonstration("two-target", "up", 0).save(tmp / "demo.npz")
+    policy = _spawn(["replay-policy", str(tmp / "demo.npz")], env)
+    robot = _spawn(["robot", "--clock", "realtime", "--stats-out", str(tmp / "robot.json")], env)
+    tap = _Tap()
+    try:
+        with open_session(BusSettings(connect=[endpoint])) as session:
+            _wait_tokens(session, ("robot", "policy"))
+            with (
+                Subscription(session, keys.joints(), tap.joint, JointSample),
+                Subscription(session, "bivla/omx0/camera/*", tap.frame, Frame),
+            ):
+                say(f"running autonomous episodes for {args.seconds:g} s ...")
+                outcomes = _episodes(session, args.seconds, say)
+                time.sleep(0.5)
+            _interrupt(robot)
+    finally:
+        _interrupt(robot)
+        _interrupt(policy)
+        stop_router.set()
+    stats = json.loads((tmp / "robot.json").read_text())
+    seq = np.asarray(tap.seq)
+    lost = int(np.clip(np.diff(np.sort(seq)) - 1, 0, None).sum()) if seq.size > 1 else None
+    result = {
+        "seconds": args.seconds,
+        "loop": {
+            k: stats["loop"][k]
+            for k in (
+                "ticks",
+                "lateness_median_us",
+                "lateness_p99_us",
+                "late_share",
+                "longest_miss_run",
+                "overruns",
+                "resyncs",
+                "work_mean_us",
+                "work_p99_us",
+            )
+        },
+        "subscriber": {
+            "samples": int(seq.size),
+            "lost": lost,
+            "frames": tap.frames,
+            "latency_ms": {
+                k: (None if v is None else (v * 1e3 if k != "count" else v))
+                for k, v in percentiles(tap.latency).items()
+            },
+        },
+        "outbox_dropped": stats["outbox_dropped"],
+        "chunk_round_trip_ms": stats["chunk_round_trip_ms"],
+        "watchdog_holds": stats["watchdog_holds"],
+        "episodes": outcomes,
+        "targets": {
+            "lateness_p99_us": 100,
+            "late_share": 0.005,
+            "longest_miss_run": "< 20",
+            "lost": 0,
+        },
+    }
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+def _wait_tokens(session, services: tuple[str, ...], timeout: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout
+    missing = set(services)
+    while missing and time.monotonic() < deadline:
+        for reply in session.liveliness().get("bivla/alive/**", timeout=1.0):
+            if reply.ok is not None:
+                missing.discard(str(reply.ok.key_expr).split("/")[2])
+        time.sleep(0.2)
+    if missing:
+        raise TimeoutError(f"services not up after {timeout:g} s: {sorted(missing)}")
