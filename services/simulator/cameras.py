@@ -1,0 +1,74 @@
+"""Offscreen rendering of the workcell cameras (``overhead``, ``gripper``) to RGB arrays.
+
+Uses the scene's ``<visual><quality shadowsize="0" offsamples="0"/>`` (no shadow map, no
+multisampling), which makes CPU rendering ~80x faster (DESIGN section 7). The OpenGL backend is
+chosen by :mod:`services.simulator.gl` when the package is imported, before ``mujoco`` is.
+"""
+
+from __future__ import annotations
+
+from types import TracebackType
+from typing import Final
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from services.simulator import gl
+from services.simulator.assets import FOLLOWER_PREFIX
+from services.simulator.errors import RenderError, UnknownNameError
+from services.simulator.workcell import Workcell
+
+CAMERAS: Final = {"overhead": "overhead", "gripper": FOLLOWER_PREFIX + "gripper"}
+"""Camera role -> MuJoCo camera name."""
+NATIVE_SIZE: Final = (360, 640)
+"""Native image size (height, width) in pixels."""
+
+
+class Cameras:
+    """Renders the workcell's cameras at ``size`` (height, width) px; use as a context manager
+    (or call :meth:`close`) to free the GL context."""
+
+    def __init__(self, workcell: Workcell, size: tuple[int, int] = NATIVE_SIZE) -> None:
+        self.workcell = workcell
+        self.size = size
+        height, width = size
+        model = workcell.model
+        model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+        model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
+        for role, name in CAMERAS.items():
+            if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, name) < 0:
+                raise UnknownNameError(f"camera {role!r} ({name!r}) is not in the model")
+        try:
+            self._renderer = mujoco.Renderer(model, height=height, width=width)
+        except (mujoco.FatalError, RuntimeError, OSError, ImportError, AttributeError) as exc:
+            raise RenderError(
+                f"cannot create a {width}x{height} offscreen renderer with "
+                f"MUJOCO_GL={gl.configure()} ({exc}); try MUJOCO_GL=osmesa or egl"
+            ) from exc
+
+    def render(self, camera: str) -> NDArray[np.uint8]:
+        """(H, W, 3) uint8 RGB image of camera role ``camera`` (``overhead`` or ``gripper``)."""
+        if camera not in CAMERAS:
+            raise UnknownNameError(f"unknown camera {camera!r}; known: {sorted(CAMERAS)}")
+        self._renderer.update_scene(self.workcell.data, camera=CAMERAS[camera])
+        return self._renderer.render().copy()
+
+    def render_all(self) -> dict[str, NDArray[np.uint8]]:
+        """Every camera role -> (H, W, 3) uint8 RGB image."""
+        return {role: self.render(role) for role in CAMERAS}
+
+    def close(self) -> None:
+        """Free the renderer's GL context."""
+        self._renderer.close()
+
+    def __enter__(self) -> Cameras:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
