@@ -32,9 +32,10 @@ class Service:
     """A queryable whose requests are decoded and answered on worker threads.
 
     Requests are decoded as ``request_type``; an empty payload stands for ``request_type()``
-    when every field has a default (e.g. :class:`~bivla.messages.Empty`). A handler returns the reply
-    message or raises :class:`RequestError`; a malformed request gets ``bad_request``, a
-    handler crash ``internal``, a full queue ``busy``. The service never dies of a request.
+    when every field has a default (e.g. :class:`~bivla.messages.Empty`). A handler returns
+    the reply message or raises :class:`RequestError`; a malformed request gets
+    ``bad_request``, a handler crash ``internal``, a full queue ``busy``. The service never
+    dies of a request.
     """
 
     def __init__(

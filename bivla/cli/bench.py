@@ -10,6 +10,7 @@ import importlib
 
 BENCH_MODULES: tuple[str, ...] = (
     "services.controller.bench",
+    "services.language.bench",
 )
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 from collections.abc import Sequence
 
@@ -20,12 +21,15 @@ COMMAND_MODULES: tuple[str, ...] = (
     "bivla.cli.topics",
     "bivla.cli.echo",
     "bivla.cli.router",
+    "bivla.cli.alive",
     "bivla.cli.bench",
     "services.simulator.cli",
     "services.recorder.cli",
+    "services.recorder.collect_cli",
     "services.controller.robot_cli",
     "services.controller.replay_cli",
     "services.language.cli",
+    "services.gateway.cli",
 )
 
 
@@ -57,6 +61,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # `bivla echo ... | head`: the reader left; exit quietly like other Unix tools.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

@@ -1,0 +1,5 @@
+import sys
+
+from services.recorder.main import main
+
+sys.exit(main())
