@@ -28,11 +28,13 @@ class Received(Generic[M]):
         key: the concrete key expression it was published on.
         message: the decoded message.
         received_at: Unix time the zenoh callback saw it, s.
+        payload: the bytes as received (for loggers that keep them verbatim).
     """
 
     key: str
     message: M
     received_at: float
+    payload: bytes = b""
 
 
 @dataclass(frozen=True)
@@ -100,7 +102,7 @@ class Subscription:
                 self._on_malformed(raw, exc)
             return
         try:
-            self._handler(Received(raw.key, message, raw.received_at))
+            self._handler(Received(raw.key, message, raw.received_at, raw.payload))
         except Exception:
             self.stats.failed += 1
             log.exception("handler for %s failed on a %s", raw.key, message.TYPE)

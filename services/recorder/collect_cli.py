@@ -99,7 +99,7 @@ def run_collection(
 
 
 def _deliver(recorder: Recorder, received: Received) -> None:
-    recorder.on_message(received.key, received.message, received.received_at)
+    recorder.on_message(received.key, received.message, received.received_at, received.payload)
 
 
 def _run(args: argparse.Namespace) -> int:

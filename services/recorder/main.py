@@ -57,7 +57,7 @@ def run(settings: RecorderSettings, bus: BusSettings) -> None:
 
 
 def _deliver(recorder: Recorder, received: Received) -> None:
-    recorder.on_message(received.key, received.message, received.received_at)
+    recorder.on_message(received.key, received.message, received.received_at, received.payload)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

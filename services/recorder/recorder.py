@@ -71,14 +71,17 @@ class Recorder:
         """Ids of the episodes in the dataset."""
         return [str(e.get("episode_id", "")) for e in self.background.writer.episodes]
 
-    def on_message(self, key: str, message: Message, received_at: float) -> None:
-        """Take one received message (``received_at``: Unix time, s)."""
+    def on_message(
+        self, key: str, message: Message, received_at: float, payload: bytes = b""
+    ) -> None:
+        """Take one received message (``received_at``: Unix time, s; ``payload``: its bytes as
+        received, logged verbatim; re-encoded when empty)."""
         if not isinstance(message, JointSample | Frame | Event):
             return
         episode_id = message.episode
         with self._lock:
             if episode_id is None:
-                self._log_outside(key, message, received_at)
+                self._log_outside(key, message, received_at, payload)
                 return
             if episode_id in self._closed:
                 self.late += 1
@@ -88,14 +91,20 @@ class Recorder:
                 return
             try:
                 entry.log.write(
-                    key, message.TYPE, encode(message), _ns(received_at), _ns(message.time)
+                    key,
+                    message.TYPE,
+                    payload or encode(message),
+                    _ns(received_at),
+                    _ns(message.time),
                 )
             except StorageError as exc:
                 self._fail(episode_id, entry, exc)
                 return
             entry.buffer.add(message, self._clock())
 
-    def _log_outside(self, key: str, message: Message, received_at: float) -> None:
+    def _log_outside(
+        self, key: str, message: Message, received_at: float, payload: bytes = b""
+    ) -> None:
         """Events between episodes (reset, mode changes) go to every open log."""
         if not isinstance(message, Event) or not self._open:
             self.outside += 1
@@ -103,7 +112,11 @@ class Recorder:
         for episode_id, entry in list(self._open.items()):
             try:
                 entry.log.write(
-                    key, message.TYPE, encode(message), _ns(received_at), _ns(message.time)
+                    key,
+                    message.TYPE,
+                    payload or encode(message),
+                    _ns(received_at),
+                    _ns(message.time),
                 )
             except StorageError as exc:
                 self._fail(episode_id, entry, exc)
