@@ -68,6 +68,10 @@ def _unpack(payload: bytes | bytearray | memoryview) -> dict[str, Any]:
         raise DecodeError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD_BYTES}")
     try:
         envelope = msgpack.unpackb(bytes(payload), raw=False, strict_map_key=True)
+    except UnicodeDecodeError as exc:
+        raise DecodeError(
+            f"a string in the message is not valid UTF-8 ({exc.reason} at byte {exc.start})"
+        ) from None
     except msgpack.ExtraData:
         raise DecodeError(f"not a bivla message ({len(payload)} bytes): trailing bytes") from None
     except (ValueError, msgpack.UnpackException) as exc:

@@ -108,6 +108,11 @@ def alive(service: str, instance: str | None = None) -> str:
     return base if instance is None else f"{base}/{segment(instance, 'instance')}"
 
 
+def alive_any(service: str) -> str:
+    """Every token of a service, whatever its instance: ``bivla/alive/{service}/**``."""
+    return f"{ROOT}/alive/{segment(service, 'service')}/**"
+
+
 def heartbeat(service: str, instance: str | None = None) -> str:
     base = f"{ROOT}/heartbeat/{segment(service, 'service')}"
     return base if instance is None else f"{base}/{segment(instance, 'instance')}"

@@ -15,7 +15,7 @@ from bivla.messages import Heartbeat
 
 
 class Presence:
-    """Declares ``bivla/alive/{service}[/{instance}]`` and publishes a :class:`Heartbeat`.
+    """Declares ``bivla/alive/{service}/{instance}`` and publishes a :class:`Heartbeat`.
 
     Declare it only once the service is ready to serve (after warm-up), so that a token that is
     up means "usable". Call :meth:`beat` from the service's main loop: the heartbeat's
@@ -25,7 +25,7 @@ class Presence:
     Args:
         session: an open session.
         service: service name, e.g. ``robot``.
-        instance: a per-process id for services that run replicas (``None``: a single instance).
+        instance: a per-process id (``None``: a random one); the robot uses its robot id.
         period: heartbeat period, s.
     """
 
@@ -42,8 +42,9 @@ class Presence:
         self._period = period
         self._last_progress = time.monotonic()
         self._stop = threading.Event()
-        self._token = session.liveliness().declare_token(keys.alive(service, instance))
-        self._publisher = session.declare_publisher(keys.heartbeat(service, instance))
+        # Always keyed by instance, so replicas of one service never share a token.
+        self._token = session.liveliness().declare_token(keys.alive(service, self.instance))
+        self._publisher = session.declare_publisher(keys.heartbeat(service, self.instance))
         self._thread = threading.Thread(target=self._run, name=f"heartbeat:{service}", daemon=True)
         self._thread.start()
 

@@ -11,6 +11,7 @@ import importlib
 BENCH_MODULES: tuple[str, ...] = (
     "services.controller.bench",
     "services.language.bench",
+    "services.policy.bench",
 )
 
 

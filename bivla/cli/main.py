@@ -30,6 +30,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "services.controller.replay_cli",
     "services.language.cli",
     "services.gateway.cli",
+    "services.policy.cli",
 )
 
 

@@ -199,12 +199,20 @@ def test_bivla_echo_prints_what_another_process_publishes(bus, bus_env) -> None:
     assert "undecodable" in broken[0]["data"]
 
 
-def test_bivla_echo_stops_on_sigint(bus_env) -> None:
+def test_bivla_echo_stops_on_sigint(bus, bus_env) -> None:
     echo = _run_echo(bus_env)
-    time.sleep(1.5)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(echo.stdout), daemon=True)
+    reader.start()
+    with open_session(bus) as session:  # publish until echo is surely subscribed
+        deadline = time.monotonic() + 60
+        while not lines and time.monotonic() < deadline:
+            session.put(keys.joints(), encode(joint_sample(0)))
+            time.sleep(0.05)
+    assert lines, "bivla echo printed nothing"
     echo.send_signal(2)
     start = time.monotonic()
-    echo.communicate(timeout=10)
+    echo.wait(timeout=10)
     assert echo.returncode == 0
     assert time.monotonic() - start < 2.0
 
