@@ -10,6 +10,7 @@ import importlib
 
 BENCH_MODULES: tuple[str, ...] = (
     "services.controller.bench",
+    "services.gateway.bench",
     "services.language.bench",
     "services.policy.bench",
 )

@@ -88,11 +88,14 @@ class Launcher:
             print(line, file=self.out, flush=True)
 
     def up(self, timeout: float = 120.0) -> None:
-        """Start every service and wait for its token. Raises :class:`LaunchError`."""
+        """Start every service not started yet and wait for every token.
+
+        Raises:
+            LaunchError: a service exited, or a token did not appear within ``timeout`` s.
+        """
         for spec in self.services:
-            self.start(spec)
-            if spec.name == "router":
-                time.sleep(0.5)
+            if spec.name not in self.running:
+                self.start(spec)
         deadline = time.monotonic() + timeout
         waiting = [s.name for s in self.services if s.declares_token]
         while waiting:

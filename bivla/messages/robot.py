@@ -205,6 +205,7 @@ class RobotStatus(Message):
         episode: running episode id. phase: last phase reached in it.
         instruction: current instruction text. encoder: encoder of its embedding.
         last_outcome: outcome of the previous episode. fault_reason: why ``fault`` latched.
+        policy_model: model id of the last action chunk received.
     """
 
     TYPE = "robot_status"
@@ -221,6 +222,7 @@ class RobotStatus(Message):
     encoder: str | None = None
     last_outcome: Outcome | None = None
     fault_reason: str | None = None
+    policy_model: str | None = None
 
 
 @message
@@ -232,6 +234,9 @@ class ControlReply(Message):
         action: the action asked for.
         status: the robot's state after the request (unchanged when refused).
         error: why it was refused (``ok`` is False).
+        code: kind of refusal: ``bad_request`` (a value), ``busy`` (an episode runs),
+            ``conflict`` (wrong state for it), ``fault`` (fault latched), ``unavailable``
+            (a service it needs did not answer).
     """
 
     TYPE = "control_reply"
@@ -239,3 +244,4 @@ class ControlReply(Message):
     action: ControlAction
     status: RobotStatus
     error: str | None = None
+    code: str | None = None

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import sys
 from collections.abc import Sequence
 
 from bivla import keys
@@ -22,6 +23,7 @@ from services.controller.runstats import run_stats, write_json
 from services.controller.transport import ControlHandler, Outbox, PolicyLink
 
 log = logging.getLogger("bivla.robot")
+SWITCH_INTERVAL_S = 1e-4
 
 
 def serve(args: argparse.Namespace) -> int:
@@ -34,6 +36,9 @@ def serve(args: argparse.Namespace) -> int:
         seed=args.seed,
     )
     bus: BusSettings = bus_settings_from(args)
+    # Another thread holding the GIL delays the 1 kHz thread by up to the switch interval
+    # (5 ms by default); 0.1 ms keeps that under the tick budget.
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     with shutdown_on_signals() as stop, open_session(bus) as session:
         outbox = Outbox(session, settings.robot)
         policy = PolicyLink(session, settings.policy_timeout_s)

@@ -87,6 +87,7 @@ class Robot:
         self.episode: Episode | None = None
         self.episodes_run = 0
         self.watchdog_holds = 0
+        self.policy_model: str | None = None
         self.last_outcome: Outcome | None = None
         self.instruction: tuple[str, np.ndarray | None, str | None] | None = None
         self._chunks: collections.deque[tuple[ActionChunk | None, str | None]] = collections.deque()
@@ -186,15 +187,12 @@ class Robot:
     # -- autonomous -------------------------------------------------------------------------
     def _feed_executor(self, episode: AutonomousEpisode) -> None:
         while self._chunks:
-            chunk, error = self._chunks.popleft()
-            if error:
-                log.warning("policy request failed: %s", error)
-            episode.receive(chunk)
+            self._receive(episode, *self._chunks.popleft())
         observation = episode.want_request()
         if observation is None:
             return
         if self.policy is None:
-            episode.receive(None)
+            self._receive(episode, None, "no policy link")
         elif self.settings.clock == "lockstep":
             self._request_blocking(episode, observation)
         else:
@@ -204,9 +202,17 @@ class Robot:
         try:
             chunk = self.policy.request(observation, self.settings.policy_timeout_s)
         except BivlaError as exc:
-            log.warning("policy request failed: %s", exc)
-            episode.receive(None)
+            self._receive(episode, None, str(exc))
             return
+        self._receive(episode, chunk, None)
+
+    def _receive(
+        self, episode: AutonomousEpisode, chunk: ActionChunk | None, error: str | None
+    ) -> None:
+        if chunk is None:
+            log.warning("policy request failed: %s", error)
+        else:
+            self.policy_model = chunk.model_id
         episode.receive(chunk)
 
     def build_observation(self, now: float, seq: int) -> Observation:
@@ -277,9 +283,11 @@ class Robot:
         if mode not in (Mode.TELEOP, Mode.AUTONOMOUS):
             raise RequestError(f"an episode runs in teleop or autonomous, not {mode.value}")
         if self.scene.used:
-            raise RequestError("this scene already ran an episode; reset it first")
+            raise RequestError("this scene already ran an episode; reset it first", code="conflict")
         if mode is Mode.AUTONOMOUS and self.policy is None:
-            raise RequestError("no policy link: autonomous episodes need a policy service")
+            raise RequestError(
+                "no policy link: autonomous episodes need a policy service", code="unavailable"
+            )
         self.scene.used = True
         self.episodes_run += 1
         info = self._episode_info(mode)
@@ -307,7 +315,7 @@ class Robot:
 
     def _stop(self, request: ControlRequest) -> None:
         if self.episode is None:
-            raise RequestError("no episode is running")
+            raise RequestError("no episode is running", code="conflict")
         self._end_episode(Outcome.STOPPED, "stopped by request")
 
     def _estop(self, request: ControlRequest) -> None:
@@ -318,7 +326,7 @@ class Robot:
 
     def _clear_fault(self, request: ControlRequest) -> None:
         if self.scene.controller.mode is not Mode.FAULT:
-            raise RequestError("the robot is not in fault")
+            raise RequestError("the robot is not in fault", code="conflict")
         self.scene.controller.reset_fault()
         self._event(EventKind.FAULT_CLEARED)
 
@@ -393,6 +401,7 @@ class Robot:
             instruction=text or scene.info.instruction,
             encoder=encoder,
             last_outcome=self.last_outcome,
+            policy_model=self.policy_model,
             fault_reason=controller.fault_reason,
         )
         return self._status

@@ -177,7 +177,9 @@ class ControlHandler:
                 request_message = self._with_embedding(request_message)
             status = self._submit(action, request_message).result(self._command_timeout)
         except RequestError as exc:
-            return ControlReply(ok=False, action=action, status=self._status(), error=str(exc))
+            return ControlReply(
+                ok=False, action=action, status=self._status(), error=str(exc), code=exc.code
+            )
         return ControlReply(ok=True, action=action, status=status)
 
     def _with_embedding(self, message: ControlRequest) -> ControlRequest:
