@@ -212,11 +212,12 @@ def test_watchdog_holds_the_follower_when_the_policy_dies(robot, bus, router_end
             watch.close()
     finally:
         stop(policy)
+    story = [(e.kind.value, e.phase, e.outcome, e.reason) for e in watch.events]
     dog = [e for e in watch.events if e.kind is EventKind.WATCHDOG]
-    assert dog and "holding the follower" in dog[0].reason
+    assert dog and "holding the follower" in dog[0].reason, story
     held = [s for s in watch.samples if s.episode == ended.episode and s.time > dog[0].time]
-    assert held and all(s.mode is RobotMode.HOLD for s in held[5:])
+    assert held and all(s.mode is RobotMode.HOLD for s in held[5:]), story
     angles = np.stack([s.follower[0, :4] for s in held])
     drift = np.abs(angles - angles[0]).max()
     assert drift < 0.05, f"follower moved {drift:.3f} rad while holding"
-    assert ended.outcome in (Outcome.TIMEOUT, Outcome.DROPPED)
+    assert ended.outcome in (Outcome.TIMEOUT, Outcome.DROPPED), story
