@@ -1,0 +1,17 @@
+"""Exceptions of the controller service."""
+
+from __future__ import annotations
+
+from bivla.errors import BivlaError
+
+
+class ControllerError(BivlaError):
+    """Base class of the controller's deliberate errors."""
+
+
+class ModeTransitionError(ControllerError):
+    """A mode change that the state machine does not allow (e.g. ``fault`` -> ``teleop``)."""
+
+
+class LoopError(ControllerError):
+    """The control loop cannot run (bad clock mode, plant mismatch, ...)."""
