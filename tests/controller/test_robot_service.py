@@ -97,7 +97,11 @@ class Watch:
         self._subs = [
             Subscription(session, keys.events(), lambda r: self.events.append(r.message), Event),
             Subscription(
-                session, keys.joints(), lambda r: self.samples.append(r.message), JointSample
+                session,
+                keys.joints(),
+                lambda r: self.samples.append(r.message),
+                JointSample,
+                capacity=200_000,
             ),
             Subscription(
                 session,
@@ -107,6 +111,10 @@ class Watch:
             ),
         ]
         time.sleep(0.3)
+
+    @property
+    def joint_stats(self):
+        return self._subs[1].stats
 
     def ended(self, timeout: float = 120.0) -> Event:
         deadline = time.monotonic() + timeout
@@ -135,6 +143,7 @@ def test_teleop_episode_over_zenoh_streams_every_sample(robot, bus) -> None:
     episode = ended.episode
     samples = [s for s in watch.samples if s.episode == episode]
     seqs = np.array([s.seq for s in samples])
+    assert watch.joint_stats.dropped == 0, "this test's own subscriber fell behind"
     assert len(seqs) > 5000 and np.all(np.diff(seqs) == 1), "joint samples were lost"
     duration = samples[-1].time - samples[0].time
     for camera, frames in watch.frames.items():
