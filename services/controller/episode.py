@@ -85,9 +85,9 @@ class Episode:
         state = dataclasses.replace(state, time=state.time - self.info.start_time)
         for event in self.judge.update(state):
             if event.is_outcome:
-                progress.outcome = Outcome(event.kind.value)
+                progress.outcome = event.kind
             else:
-                self.phase = Phase(event.kind.value)
+                self.phase = event.kind
                 progress.phases.append((self.phase, event.time))
         if progress.outcome is None and self.now() >= self.deadline():
             progress.outcome = Outcome.TIMEOUT

@@ -10,18 +10,11 @@ Allowed changes (anything else raises :class:`ModeTransitionError`):
 
 from __future__ import annotations
 
-from enum import StrEnum
-
+from bivla.messages import RobotMode
 from services.controller.errors import ModeTransitionError
 
-
-class Mode(StrEnum):
-    """What drives the leader side of the law."""
-
-    HOLD = "hold"
-    TELEOP = "teleop"
-    AUTONOMOUS = "autonomous"
-    FAULT = "fault"
+Mode = RobotMode
+"""What drives the leader side of the law (the wire enum :class:`bivla.messages.RobotMode`)."""
 
 
 _ALLOWED: dict[Mode, frozenset[Mode]] = {

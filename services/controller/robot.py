@@ -31,7 +31,6 @@ from bivla.messages import (
     JointSample,
     Observation,
     Outcome,
-    RobotMode,
     RobotStatus,
 )
 from services.controller.commands import CommandQueue
@@ -151,7 +150,7 @@ class Robot:
             JointSample(
                 time=self.scene.workcell.time,
                 seq=self.seq,
-                mode=RobotMode(controller.mode.value),
+                mode=controller.mode,
                 leader=controller.joint_state(LEADER),
                 follower=controller.joint_state(FOLLOWER),
                 episode=episode_id,
@@ -164,7 +163,7 @@ class Robot:
             self._last_mode = controller.mode
             self._event(
                 EventKind.MODE_CHANGED,
-                mode=RobotMode(controller.mode.value),
+                mode=controller.mode,
                 reason=controller.fault_reason or "",
             )
             self._publish_status()
@@ -276,7 +275,7 @@ class Robot:
         self._event(EventKind.RESET, detail={"task": task, "condition": condition, "seed": seed})
 
     def _start(self, request: ControlRequest) -> None:
-        mode = Mode((request.mode or RobotMode.TELEOP).value)
+        mode = request.mode or Mode.TELEOP
         if self.episode is not None:
             raise RequestError(f"episode {self.episode.info.id} is already running", code="busy")
         self._refuse_in_fault("start an episode")
@@ -390,7 +389,7 @@ class Robot:
         text, _, encoder = self.instruction or (None, None, None)
         self._status = RobotStatus(
             robot=self.settings.robot,
-            mode=RobotMode(controller.mode.value),
+            mode=controller.mode,
             clock=self.settings.clock,
             sim_time=scene.workcell.time,
             task=scene.info.task,

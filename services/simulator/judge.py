@@ -19,13 +19,13 @@ Every event carries the sim time (s) at which it was detected; the first outcome
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass, field
 from typing import Final
 
 import numpy as np
 from numpy.typing import NDArray
 
+from bivla import messages
 from services.simulator.layout import BALL_RADIUS, TARGET_INNER_RADIUS
 
 LIFT_CLEARANCE: Final = 0.01
@@ -35,20 +35,10 @@ DISTURB_DISTANCE: Final = 0.03
 FALLEN_Z: Final = -0.05
 
 
-class Phase(enum.StrEnum):
-    """Task phases in the order they must happen."""
-
-    PICK = "pick"
-    MOVE = "move"
-    PLACE = "place"
-
-
-class Outcome(enum.StrEnum):
-    """How a trial ended."""
-
-    SUCCESS = "success"
-    DROPPED = "dropped"
-    TIMEOUT = "timeout"
+# The wire enums are the judge's: phases in the order they must happen, and outcomes (the
+# judge gives success, dropped or timeout; stopped and fault come from the robot).
+Phase = messages.Phase
+Outcome = messages.Outcome
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,149 @@
+"""``bivla bench policy``: parameter count, batch-1 CPU latency per chunk, training samples/s.
+
+Wall times on a shared machine include waiting for a core, so CPU-time figures (process time
+of the single-threaded work: what one idle core would give) are reported beside them.
+Latency is the whole ``Policy.predict``: two 224x126 JPEG frames decoded and resized, state
+normalised, the model run with z = 0, the chunk de-normalised. Training throughput runs the
+default config on synthetic DABI samples (no dataset needed). Defaults to 1 torch thread: on
+these shared 2-core machines 2 threads were measured ~10x slower under contention.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def register(targets: argparse._SubParsersAction) -> None:
+    p = targets.add_parser("policy", help="policy latency, training throughput, parameters")
+    p.add_argument("--json", action="store_true", help="print JSON (the only output format)")
+    p.add_argument("--checkpoint", type=Path, help="measure this checkpoint (default: random)")
+    p.add_argument("--iterations", type=int, default=50, help="timed predict calls")
+    p.add_argument("--train-steps", type=int, default=5, help="timed training steps (0: skip)")
+    p.add_argument("--batch-size", type=int, default=8)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--freeze-backbone", action="store_true")
+    p.set_defaults(func=run)
+
+
+def count_parameters(model: Any) -> dict[str, int]:
+    """Total and trainable parameters, and per top-level part."""
+    parts = {n: sum(p.numel() for p in m.parameters()) for n, m in model.named_children()}
+    return {
+        "total": sum(p.numel() for p in model.parameters()),
+        "trainable": sum(p.numel() for p in model.parameters() if p.requires_grad),
+        **{f"part.{k}": v for k, v in parts.items() if v},
+    }
+
+
+def _observation(policy: Any) -> Any:
+    import cv2
+
+    from bivla.messages import Frame, Observation
+    from bivla.messages.robot import FrameEncoding
+
+    rng = np.random.default_rng(0)
+    frames = {}
+    for cam in ("overhead", "gripper"):
+        data = cv2.imencode(".jpg", rng.integers(0, 255, (126, 224, 3), dtype=np.uint8))[1]
+        frames[cam] = Frame(time=0.0, seq=0, camera=cam, encoding=FrameEncoding.JPEG,
+                            width=224, height=126, data=data.tobytes())  # fmt: skip
+    dim = policy.config.text_dim
+    emb = rng.normal(size=dim).astype(np.float32) if dim else None
+    return Observation(robot="bench", episode="bench", seq=0, time=0.0,
+                       follower=np.zeros((3, 5)), embedding=emb, encoder=policy.encoder,
+                       overhead=frames["overhead"], gripper=frames["gripper"])  # fmt: skip
+
+
+def latency(policy: Any, iterations: int) -> dict[str, float]:
+    """Median and p99 of ``predict`` wall time (ms) and of the model alone."""
+    obs = _observation(policy)
+    for _ in range(3):
+        policy.predict(obs)
+    total, cpu = [], []
+    for _ in range(iterations):
+        start, start_cpu = time.perf_counter(), time.process_time()
+        policy.predict(obs)
+        total.append((time.perf_counter() - start) * 1000)
+        cpu.append((time.process_time() - start_cpu) * 1000)
+    batch = policy.batch(obs)
+    bare = []
+    for _ in range(iterations):
+        start = time.perf_counter()
+        policy.predict_normalised(batch)
+        bare.append((time.perf_counter() - start) * 1000)
+    return {"predict_ms_median": float(np.median(total)),
+            "predict_ms_p99": float(np.percentile(total, 99)),
+            "predict_cpu_ms_median": float(np.median(cpu)),
+            "predict_cpu_ms_p99": float(np.percentile(cpu, 99)),
+            "model_ms_median": float(np.median(bare)), "iterations": iterations}  # fmt: skip
+
+
+def _random_policy(freeze: bool) -> Any:
+    from services.policy.configuration import PolicyConfig
+    from services.policy.inference import Policy
+    from services.policy.modeling.act import BiVLAModel
+    from services.policy.processing import NormStats
+
+    config = PolicyConfig(freeze_backbone=freeze, pretrained=False)
+    stats = NormStats(np.zeros(15), np.ones(15), np.zeros(15), np.ones(15))
+    import torch
+
+    return Policy(BiVLAModel(config), stats, "random-default", torch.device("cpu"))
+
+
+def training_rate(config: Any, steps: int, batch_size: int) -> dict[str, float]:
+    """Samples/s of ``steps`` timed optimizer steps (after one warm-up) on synthetic data."""
+    import torch
+
+    from services.policy.data import collate
+    from services.policy.modeling.act import BiVLAModel
+    from services.policy.processing import compute_stats
+    from services.policy.synthetic import SyntheticDabi
+    from services.policy.training import TrainConfig, _step, make_optimizer
+
+    data = SyntheticDabi(batch_size, config.chunk_size, config.image_size)
+    samples = [data[i] for i in range(batch_size)]
+    stats = compute_stats(samples)
+    emb = {t: np.ones(config.text_dim, np.float32) for t in data.tasks} if config.text_dim else None
+    model = BiVLAModel(config).train()
+    optimizer = make_optimizer(model, TrainConfig())
+    batch = collate(samples, config, stats, emb, torch.device("cpu"))
+    _step(model, optimizer, batch, 10.0)
+    start, start_cpu = time.perf_counter(), time.process_time()
+    for _ in range(steps):
+        _step(model, optimizer, batch, 10.0)
+    seconds, cpu = time.perf_counter() - start, time.process_time() - start_cpu
+    return {"samples_per_s": steps * batch_size / seconds, "step_s": seconds / steps,
+            "samples_per_cpu_s": steps * batch_size / cpu, "batch_size": batch_size,
+            "steps": steps}  # fmt: skip
+
+
+def run(args: argparse.Namespace) -> int:
+    import torch
+
+    from services.policy.inference import Policy
+
+    torch.set_num_threads(args.threads)
+    if args.checkpoint:
+        policy = Policy.load(args.checkpoint, threads=args.threads)
+    else:
+        policy = _random_policy(args.freeze_backbone)
+    config = policy.config
+    report: dict[str, Any] = {
+        "target": "policy", "checkpoint": str(args.checkpoint) if args.checkpoint else None,
+        "threads": args.threads, "variant": config.variant, "image_size": list(config.image_size),
+        "chunk_size": config.chunk_size, "dim_model": config.dim_model,
+        "freeze_backbone": config.freeze_backbone,
+        "parameters": count_parameters(policy.model),
+        "inference_batch1": latency(policy, args.iterations),
+    }  # fmt: skip
+    if args.train_steps > 0:
+        report["training_cpu"] = training_rate(config, args.train_steps, args.batch_size)
+    print(json.dumps(report, indent=1))
+    return 0

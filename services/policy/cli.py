@@ -1,0 +1,108 @@
+"""``bivla train``: train Bi-VLA / Bi-ACT on DABI datasets into a checkpoint folder.
+
+Heavy imports (torch, the recorder's dataset, the language encoders) happen inside the command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+from typing import Any
+
+from services.policy.configuration import VARIANTS, PolicyConfig
+from services.policy.errors import DatasetError, PolicyConfigError
+
+log = logging.getLogger(__name__)
+ENCODER_NAMES = ("minilm", "siglip", "distilbert")
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected WxH (e.g. 160x90), got {text!r}") from exc
+    return w, h
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train a Bi-VLA / Bi-ACT policy on DABI datasets",
+                       description=__doc__)  # fmt: skip
+    p.add_argument("--dataset", action="append", type=Path, required=True, metavar="DIR",
+                   help="dataset folder (repeat for several)")  # fmt: skip
+    p.add_argument("--variant", choices=VARIANTS, default="bi-vla")
+    p.add_argument("--encoder", default="minilm", help=f"text encoder: {', '.join(ENCODER_NAMES)}")
+    p.add_argument("--out", type=Path, required=True, help="checkpoint folder")
+    p.add_argument("--resume", action="store_true", help="continue the checkpoint in --out")
+    p.add_argument("--steps", type=int, default=3000, help="total optimizer steps")
+    p.add_argument("--batch-size", type=int, default=8)
+    p.add_argument("--lr", type=float, default=1e-4)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="auto", help="auto (cuda if present, else cpu), cpu, cuda")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (1: see bench notes)")
+    p.add_argument("--save-every", type=int, default=500)
+    p.add_argument("--chunk-size", type=int, default=PolicyConfig.chunk_size)
+    p.add_argument("--image-size", type=_size, default=PolicyConfig.image_size, metavar="WxH")
+    p.add_argument("--freeze-backbone", action="store_true", help="train FiLM, not the CNN")
+    p.add_argument("--backbone", default="efficientnet-lite0")
+    p.add_argument("--backbone-weights", default=None, help="state dict file (efficientnet-b0)")
+    p.add_argument("--offsets", type=int, default=10, help="DABI offsets to use (1..10)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def encode_tasks(name: str, tasks: list[str]) -> tuple[dict[str, Any], int]:
+    """One embedding per distinct task with the language service's encoder ``name``."""
+    from services.language.encoders import create_encoder
+
+    encoder = create_encoder(name)
+    vectors = encoder.encode(tasks)
+    return dict(zip(tasks, vectors, strict=True)), int(encoder.dim)
+
+
+def load_dataset(args: argparse.Namespace) -> tuple[Any, Any, list[str]]:
+    """The recorder's DabiDataset over ``--dataset`` folders, its stats and its tasks."""
+    try:
+        from services.recorder.dabi import DabiDataset, normalization_stats
+    except ImportError as exc:
+        raise DatasetError(
+            f"the DABI dataset loader (services.recorder.dabi) is missing: {exc}"
+        ) from exc
+    from services.policy.processing import NormStats
+
+    missing = [str(d) for d in args.dataset if not d.is_dir()]
+    if missing:
+        raise DatasetError(f"dataset folder(s) not found: {', '.join(missing)}")
+    offsets = range(max(1, min(args.offsets, 10)))
+    dataset = DabiDataset(list(args.dataset), args.chunk_size, tuple(args.image_size), offsets)
+    stats = NormStats.from_mapping(normalization_stats(dataset))
+    tasks = sorted({episode.task for episode in dataset.episodes})
+    return dataset, stats, tasks
+
+
+def run(args: argparse.Namespace) -> int:
+    from services.policy.training import TrainConfig, train
+
+    if args.encoder not in ENCODER_NAMES and args.variant == "bi-vla":
+        raise PolicyConfigError(f"--encoder must be one of {ENCODER_NAMES}, got {args.encoder!r}")
+    dataset, stats, tasks = load_dataset(args)
+    embeddings, dim = (None, 0)
+    if args.variant == "bi-vla":
+        embeddings, dim = encode_tasks(args.encoder, tasks)
+    config = PolicyConfig(
+        variant=args.variant, encoder=args.encoder, text_dim=dim, image_size=args.image_size,
+        chunk_size=args.chunk_size, backbone=args.backbone, backbone_weights=args.backbone_weights,
+        freeze_backbone=args.freeze_backbone,
+    )  # fmt: skip
+    train_config = TrainConfig(
+        steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
+        save_every=args.save_every, device=args.device, threads=args.threads,
+    )  # fmt: skip
+    info = {"roots": [str(d) for d in args.dataset], "tasks": tasks, "samples": len(dataset),
+            "episodes": len(dataset.episodes)}  # fmt: skip
+    result = train(config, train_config, dataset, stats, embeddings, args.out, resume=args.resume,
+                   dataset_info=info, progress=not args.no_progress)  # fmt: skip
+    last = result.history[-1] if result.history else {}
+    print(f"trained to step {result.step}: loss {last.get('loss', float('nan')):.4f}, "
+          f"checkpoint {args.out}")  # fmt: skip
+    return 0

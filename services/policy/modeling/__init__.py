@@ -1,0 +1,1 @@
+"""Modules of the Bi-VLA model: FiLM, the EfficientNet image encoder, positions, the CVAE."""

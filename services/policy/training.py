@@ -1,0 +1,241 @@
+"""The training loop: AdamW on L1 + KL, progress bar, JSONL log, periodic checkpoints, resume.
+
+``train(...)`` is Zenoh- and CLI-independent; ``bivla train`` (:mod:`.cli`) wires it to the
+DABI dataset and the language encoders.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from services.policy.checkpoint import (
+    load_checkpoint,
+    load_training_state,
+    save_checkpoint,
+    save_training_state,
+)
+from services.policy.configuration import PolicyConfig
+from services.policy.data import SampleDataset, StepSampler, as_list, collate
+from services.policy.errors import BackboneWeightsError, PolicyConfigError
+from services.policy.modeling.act import BiVLAModel, act_loss
+from services.policy.modeling.backbone import packaged_lite0_weights
+from services.policy.processing import NormStats
+
+log = logging.getLogger(__name__)
+LOG_FILE = "train_log.jsonl"
+
+
+@dataclass
+class TrainConfig:
+    """Optimisation settings (saved in ``config.json`` under ``training``).
+
+    Attributes:
+        steps: total optimizer steps (a resumed run continues up to this).
+        batch_size: samples per step. lr: transformer/head/FiLM learning rate.
+        lr_backbone: EfficientNet learning rate (ACT: 1e-5). weight_decay: AdamW decay.
+        grad_clip: max gradient norm (0: off). seed: model init, sampling, dropout.
+        save_every, log_every: in steps. num_workers: DataLoader workers (0: main process).
+        device: ``auto`` (cuda when available, else cpu), ``cpu`` or ``cuda``.
+        threads: torch CPU threads.
+    """
+
+    steps: int = 3000
+    batch_size: int = 8
+    lr: float = 1e-4
+    lr_backbone: float = 1e-5
+    weight_decay: float = 1e-4
+    grad_clip: float = 10.0
+    seed: int = 0
+    save_every: int = 500
+    log_every: int = 10
+    num_workers: int = 0
+    device: str = "auto"
+    threads: int = 1
+
+
+@dataclass
+class TrainResult:
+    """``step``: the last step done; ``history``: the logged rows (step, loss, l1, kl, ...)."""
+
+    step: int
+    history: list[dict[str, float]] = field(default_factory=list)
+    out: Path | None = None
+
+
+def pick_device(name: str) -> torch.device:
+    """``auto`` -> cuda when available, else cpu."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise PolicyConfigError("device 'cuda' requested but torch sees no CUDA device")
+    return torch.device(name)
+
+
+def backbone_weights(config: PolicyConfig) -> str | None:
+    """The state dict file a new model's backbone starts from (``None``: random init)."""
+    if not config.pretrained:
+        return None
+    if config.backbone_weights:
+        return config.backbone_weights
+    if config.backbone == "efficientnet-lite0":
+        return str(packaged_lite0_weights())
+    raise BackboneWeightsError(
+        f"{config.backbone}: no packaged weights; pass a state dict file as backbone_weights "
+        "or set pretrained=False"
+    )
+
+
+def make_optimizer(model: BiVLAModel, train: TrainConfig) -> torch.optim.Optimizer:
+    """AdamW with a smaller learning rate for the backbone's convolutions."""
+    backbone = [p for p in model.backbone.parameters() if p.requires_grad]
+    ids = {id(p) for p in model.backbone.parameters()}
+    rest = [p for p in model.parameters() if p.requires_grad and id(p) not in ids]
+    groups = [{"params": rest, "lr": train.lr}]
+    if backbone:
+        groups.append({"params": backbone, "lr": train.lr_backbone})
+    return torch.optim.AdamW(groups, lr=train.lr, weight_decay=train.weight_decay)
+
+
+def _start(
+    config: PolicyConfig, train: TrainConfig, out: Path, resume: bool, device: torch.device
+) -> tuple[PolicyConfig, BiVLAModel, torch.optim.Optimizer, int]:
+    """Build a fresh model or restore one (with optimizer, RNG and step) from ``out``."""
+    if resume and (out / "config.json").exists():
+        ckpt = load_checkpoint(out)
+        model = BiVLAModel(ckpt.config).to(device)
+        model.load_state_dict(ckpt.weights)
+        optimizer = make_optimizer(model, train)
+        step = load_training_state(out, optimizer)
+        log.info("resuming %s at step %d", out, step)
+        return ckpt.config, model, optimizer, step
+    torch.manual_seed(train.seed)
+    model = BiVLAModel(config, backbone_weights(config)).to(device)
+    return config, model, make_optimizer(model, train), 0
+
+
+def _step(model: BiVLAModel, optimizer: torch.optim.Optimizer, batch: Any, clip: float) -> dict:
+    pred, dist = model(batch)
+    losses = act_loss(pred, batch, dist, model.config.kl_weight)
+    optimizer.zero_grad(set_to_none=True)
+    losses["loss"].backward()
+    if clip > 0:
+        torch.nn.utils.clip_grad_norm_(model.parameters(), clip)
+    optimizer.step()
+    return {k: float(v.detach()) for k, v in losses.items()}
+
+
+def _check_embeddings(config: PolicyConfig, embeddings: Mapping[str, np.ndarray] | None) -> None:
+    """Every task embedding has the model's text dimension (bi-vla)."""
+    if not config.use_language:
+        return
+    bad = {
+        t: np.shape(v) for t, v in (embeddings or {}).items() if np.shape(v) != (config.text_dim,)
+    }
+    if bad or not embeddings:
+        raise PolicyConfigError(
+            f"model expects {config.text_dim}-d embeddings from {config.encoder!r}; "
+            f"got {bad or 'none'}"
+        )
+
+
+def _plot(out: Path, title: str) -> None:
+    from services.policy.plot import plot_loss
+
+    if (out / LOG_FILE).stat().st_size:
+        plot_loss(out / LOG_FILE, out / "loss.png", title)
+
+
+def _loader(dataset: SampleDataset, train: TrainConfig, start: int) -> torch.utils.data.DataLoader:
+    sampler = StepSampler(len(dataset), train.batch_size, train.seed, start, train.steps)
+    return torch.utils.data.DataLoader(
+        dataset, batch_sampler=sampler, collate_fn=as_list, num_workers=train.num_workers,
+        generator=torch.Generator().manual_seed(train.seed + start),  # not the global RNG
+    )  # fmt: skip
+
+
+def _save(out: Path, model: BiVLAModel, optimizer: Any, config: PolicyConfig, stats: NormStats,
+          step: int, info: dict[str, Any]) -> None:  # fmt: skip
+    save_checkpoint(out, model, config, stats, step, info)
+    save_training_state(out, optimizer, step)
+
+
+def train(
+    config: PolicyConfig, train_config: TrainConfig, dataset: SampleDataset, stats: NormStats,
+    embeddings: Mapping[str, np.ndarray] | None, out: Path, *, resume: bool = False,
+    dataset_info: dict[str, Any] | None = None, progress: bool = True,
+) -> TrainResult:  # fmt: skip
+    """Train (or resume) a policy into the checkpoint folder ``out``.
+
+    Args:
+        config: model config (ignored when resuming: the checkpoint's is used).
+        dataset: DABI samples; ``stats``: their normalisation stats.
+        embeddings: task string -> (D,) float32 embedding (bi-vla), ``None`` for bi-act.
+        dataset_info: what to record about the data in ``config.json``.
+    Returns:
+        the last step and the logged loss history (also in ``out/train_log.jsonl``).
+    """
+    torch.set_num_threads(max(1, min(train_config.threads, os.cpu_count() or 1)))
+    device = pick_device(train_config.device)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if not resume and (out / "config.json").exists():
+        raise PolicyConfigError(f"{out} already holds a checkpoint: pass resume or another out")
+    config, model, optimizer, step = _start(config, train_config, out, resume, device)
+    _check_embeddings(config, embeddings)
+    run = _Run(model, optimizer, config, stats, train_config, out)
+    run.info = {"dataset": dataset_info or {}, "training": asdict(train_config)}
+    model.train()
+    with (out / LOG_FILE).open("a") as logf:
+        step = run.loop(_loader(dataset, train_config, step), embeddings, step, logf, progress)
+    return TrainResult(step, run.history, out)
+
+
+@dataclass
+class _Run:
+    model: BiVLAModel
+    optimizer: torch.optim.Optimizer
+    config: PolicyConfig
+    stats: NormStats
+    train: TrainConfig
+    out: Path
+    info: dict[str, Any] = field(default_factory=dict)
+    history: list[dict[str, float]] = field(default_factory=list)
+
+    def loop(self, loader: Any, embeddings: Any, step: int, logf: Any, progress: bool) -> int:
+        """Run the remaining steps; log every ``log_every``, save every ``save_every``."""
+        from tqdm import tqdm
+
+        bar = tqdm(total=self.train.steps, initial=step, disable=not progress, unit="step")
+        device = next(self.model.parameters()).device
+        tick, done = time.perf_counter(), 0
+        for samples in loader:
+            batch = collate(samples, self.config, self.stats, embeddings, device)
+            losses = _step(self.model, self.optimizer, batch, self.train.grad_clip)
+            step, done = step + 1, done + len(samples)
+            rate = done / max(time.perf_counter() - tick, 1e-9)
+            bar.update(1)
+            bar.set_postfix(loss=f"{losses['loss']:.4f}", samples_s=f"{rate:.1f}")
+            last = step == self.train.steps
+            if step % self.train.log_every == 0 or last:
+                row = {"step": step, **losses, "samples_per_s": rate, "time": time.time()}
+                self.history.append(row)
+                logf.write(json.dumps(row) + "\n")
+                logf.flush()
+            if step % self.train.save_every == 0 or last:
+                _save(
+                    self.out, self.model, self.optimizer, self.config, self.stats, step, self.info
+                )
+                logf.flush()
+                _plot(self.out, f"{self.config.variant} step {step}")
+        bar.close()
+        return step

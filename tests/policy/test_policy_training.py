@@ -1,0 +1,127 @@
+"""Training: overfitting, language conditioning, checkpoints and resume (tiny configs)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from policy_helpers import fake_embeddings, tiny_config
+
+from services.policy.checkpoint import load_checkpoint
+from services.policy.configuration import PolicyConfig
+from services.policy.data import StepSampler
+from services.policy.errors import CheckpointError, DatasetError, PolicyConfigError
+from services.policy.modeling.act import PolicyBatch
+from services.policy.processing import compute_stats
+from services.policy.synthetic import SyntheticDabi
+from services.policy.training import LOG_FILE, TrainConfig, train
+
+
+def _fit(config: PolicyConfig, dataset, out: Path, steps: int, resume: bool = False, **train_args):
+    stats = compute_stats(dataset[i] for i in range(len(dataset)))
+    embeddings = fake_embeddings(dataset.tasks) if config.use_language else None
+    args = dict(steps=steps, batch_size=len(dataset), lr=1e-3, log_every=1, save_every=steps)
+    args.update(train_args)
+    return train(config, TrainConfig(**args), dataset, stats, embeddings, out, resume=resume,
+                 progress=False)  # fmt: skip
+
+
+@pytest.mark.slow
+def test_a_few_steps_overfit_a_tiny_dataset(tmp_path: Path) -> None:
+    dataset = SyntheticDabi(size=2, image_size=(32, 18))
+    result = _fit(tiny_config(use_vae=False), dataset, tmp_path, steps=120, lr=1e-3)
+    first, last = result.history[0]["loss"], result.history[-1]["loss"]
+    assert last < first / 10, (first, last)
+    assert result.step == 120
+
+
+def _two_instructions(variant: str, out: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    from services.policy.inference import Policy
+
+    dataset = SyntheticDabi(size=2, image_size=(32, 18), same_inputs=True)
+    config = tiny_config(variant=variant, use_vae=False)
+    _fit(config, dataset, out, steps=50, lr=3e-3)
+    policy = Policy.load(out)
+    embeddings = fake_embeddings(dataset.tasks)
+    preds = []
+    for task in dataset.tasks:
+        sample = dataset[dataset.tasks.index(task)]
+        batch = _sample_batch(sample, policy, embeddings[task] if variant == "bi-vla" else None)
+        preds.append(policy.predict_normalised(batch)[0].numpy())
+    targets = [(dataset[i]["action"] - policy.stats.action_mean) / policy.stats.action_std
+               for i in range(2)]  # fmt: skip
+    return preds[0], preds[1], np.abs(targets[0] - targets[1]).mean()
+
+
+def _sample_batch(sample, policy, embedding) -> PolicyBatch:
+    stats = policy.stats
+    state = (sample["observation.state"] - stats.state_mean) / stats.state_std
+    images = np.stack([sample[f"observation.images.{c}"] for c in policy.config.cameras])
+    text = None if embedding is None else torch.from_numpy(embedding)[None]
+    return PolicyBatch(torch.from_numpy(state)[None], torch.from_numpy(images)[None], text)
+
+
+@pytest.mark.slow
+def test_the_instruction_changes_the_chunk_bi_act_cannot(tmp_path: Path) -> None:
+    up, down, target_gap = _two_instructions("bi-vla", tmp_path / "vla")
+    assert np.abs(up - down).mean() > 0.5 * target_gap, (np.abs(up - down).mean(), target_gap)
+    act_up, act_down, _ = _two_instructions("bi-act", tmp_path / "act")
+    np.testing.assert_array_equal(act_up, act_down)
+
+
+def test_checkpoint_round_trip_gives_identical_outputs(tmp_path: Path) -> None:
+    from services.policy.inference import Policy
+
+    dataset = SyntheticDabi(size=4, image_size=(32, 18))
+    _fit(tiny_config(), dataset, tmp_path, steps=3)
+    first, second = Policy.load(tmp_path), Policy.load(tmp_path)
+    batch = _sample_batch(dataset[0], first, fake_embeddings(dataset.tasks)[dataset.tasks[0]])
+    assert torch.equal(first.predict_normalised(batch), second.predict_normalised(batch))
+    assert first.model_id == second.model_id and first.model_id.startswith(tmp_path.name)
+    meta = json.loads((tmp_path / "config.json").read_text())
+    assert (tmp_path / "loss.png").stat().st_size > 0
+    assert meta["step"] == 3 and meta["model"]["text_dim"] == 16 and meta["training"]["seed"] == 0
+
+
+def test_resume_continues_the_step_count_and_the_same_run(tmp_path: Path) -> None:
+    dataset = SyntheticDabi(size=6, image_size=(32, 18))
+    config = tiny_config(dropout=0.1)
+    _fit(config, dataset, tmp_path / "whole", steps=6, batch_size=2)
+    _fit(config, dataset, tmp_path / "split", steps=4, batch_size=2)
+    resumed = _fit(config, dataset, tmp_path / "split", steps=6, batch_size=2, resume=True)
+    assert resumed.step == 6 and [row["step"] for row in resumed.history] == [5, 6]
+    rows = [json.loads(line) for line in (tmp_path / "split" / LOG_FILE).read_text().splitlines()]
+    assert [row["step"] for row in rows] == [1, 2, 3, 4, 5, 6]
+    whole = load_checkpoint(tmp_path / "whole").weights
+    split = load_checkpoint(tmp_path / "split").weights
+    for name, value in whole.items():
+        torch.testing.assert_close(split[name], value, rtol=1e-5, atol=1e-6, msg=name)
+
+
+def test_sampler_is_a_pure_function_of_the_step() -> None:
+    whole = list(StepSampler(5, 3, seed=1, start=0, steps=6))
+    assert list(StepSampler(5, 3, seed=1, start=4, steps=6)) == whole[4:]
+    assert sorted(i for batch in whole[:5] for i in batch) == sorted(list(range(5)) * 3)
+
+
+def test_bad_data_and_checkpoints_raise_specific_errors(tmp_path: Path) -> None:
+    with pytest.raises(DatasetError, match="empty"):
+        StepSampler(0, 2, 0, 0, 1)
+    with pytest.raises(DatasetError, match="rows"):
+        _fit(
+            tiny_config(chunk_size=4),
+            SyntheticDabi(size=2, chunk_size=5, image_size=(32, 18)),
+            tmp_path,
+            steps=1,
+        )
+    with pytest.raises(CheckpointError, match=r"config\.json"):
+        load_checkpoint(tmp_path / "nothing")
+    dataset = SyntheticDabi(size=2, image_size=(32, 18))
+    with pytest.raises(PolicyConfigError, match="expects 8-d embeddings"):
+        _fit(tiny_config(text_dim=8), dataset, tmp_path / "dim", steps=1)
+    _fit(tiny_config(), dataset, tmp_path / "once", steps=1)
+    with pytest.raises(PolicyConfigError, match="already holds a checkpoint"):
+        _fit(tiny_config(), dataset, tmp_path / "once", steps=2)
