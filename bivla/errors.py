@@ -21,6 +21,15 @@ class BusError(BivlaError):
     """The Zenoh network could not be opened or used (router down, bad endpoint, ...)."""
 
 
+class RequestError(BivlaError):
+    """Raised by a request handler to refuse a request; the service answers with ``code`` and
+    the message (an :class:`~bivla.messages.ErrorReply`, or a refusal in a reply)."""
+
+    def __init__(self, message: str, code: str = "bad_request") -> None:
+        super().__init__(message)
+        self.code = code
+
+
 class RemoteError(BivlaError):
     """A queryable answered with an error reply; ``code`` and the message say why."""
 

@@ -8,9 +8,10 @@ from bivla.bus.config import DEFAULT_ROUTER_ENDPOINT, BusSettings, zenoh_config
 from bivla.bus.inbox import Inbox, InboxStats, Overflow
 from bivla.bus.presence import Presence
 from bivla.bus.router import router_settings, run_router
-from bivla.bus.rpc import Handler, RequestError, Service, request
+from bivla.bus.rpc import Handler, Service, request
 from bivla.bus.session import init_zenoh_logging, open_session
 from bivla.bus.subscriber import Raw, Received, Subscription
+from bivla.errors import RequestError
 
 __all__ = [
     "DEFAULT_ROUTER_ENDPOINT",

@@ -10,18 +10,10 @@ import zenoh
 
 from bivla.bus.inbox import Inbox, InboxStats, Overflow
 from bivla.codec import decode, encode
-from bivla.errors import BivlaError, DecodeError, NoReplyError, RemoteError
+from bivla.errors import DecodeError, NoReplyError, RemoteError, RequestError
 from bivla.messages import ErrorReply, Message
 
 log = logging.getLogger(__name__)
-
-
-class RequestError(BivlaError):
-    """Raised by a queryable handler to refuse a request; becomes an :class:`ErrorReply`."""
-
-    def __init__(self, message: str, code: str = "bad_request") -> None:
-        super().__init__(message)
-        self.code = code
 
 
 Handler = Callable[[Message, str], Message]

@@ -29,6 +29,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "services.controller.cli",
     "services.controller.robot_cli",
     "services.controller.replay_cli",
+    "services.policy.serve_cli",
     "services.language.cli",
     "services.gateway.cli",
     "services.policy.cli",
