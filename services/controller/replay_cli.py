@@ -64,7 +64,6 @@ def run(args: argparse.Namespace) -> int:
                 keys.POLICY_CHUNK,
                 Observation,
                 lambda obs, key: policy.predict(obs),
-                complete=False,
             ),
             Presence(session, "policy", args.instance),
         ):

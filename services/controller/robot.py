@@ -18,8 +18,7 @@ from typing import Protocol
 
 import numpy as np
 
-from bivla.bus import RequestError
-from bivla.errors import BivlaError
+from bivla.errors import BivlaError, RequestError
 from bivla.messages import (
     ActionChunk,
     ControlAction,
