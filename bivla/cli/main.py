@@ -30,6 +30,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "services.controller.robot_cli",
     "services.controller.replay_cli",
     "services.policy.serve_cli",
+    "services.controller.run_cli",
     "services.language.cli",
     "services.gateway.cli",
     "services.policy.cli",

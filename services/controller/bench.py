@@ -11,6 +11,7 @@ trip with the replay policy (median, p99).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -75,35 +76,30 @@ class _Tap:
 
 
 def _episodes(session, seconds: float, say) -> dict[str, int]:
-    from bivla import keys
-    from bivla.bus import request
-    from bivla.messages import ControlReply, ControlRequest
+    """Reset + autonomous episode, again and again, for ``seconds``; outcome counts."""
+    from bivla.messages import ControlAction, RobotMode
+    from bivla.robot_client import RobotClient, RobotRefused
 
     outcomes: dict[str, int] = {}
     end = time.monotonic() + seconds
     seed = 0
-    while time.monotonic() < end:
-        reset = ControlRequest(task="two-target", condition="up", seed=seed)
-        request(session, keys.control("reset"), reset, ControlReply, timeout=10)
-        started = request(
-            session,
-            keys.control("start"),
-            ControlRequest(mode="autonomous"),
-            ControlReply,
-            timeout=10,
-        )
+    with RobotClient(session) as robot:
         while time.monotonic() < end:
-            status = request(session, keys.control("status"), None, ControlReply, 10).status
-            if status.episode is None:
-                break
-            time.sleep(0.2)
-        last = request(session, keys.control("status"), None, ControlReply, 10).status
-        key = str(last.last_outcome) if started.ok and last.episode is None else "unfinished"
-        outcomes[key] = outcomes.get(key, 0) + 1
-        say(f"episode {seed}: {key}")
-        if last.episode is not None:
-            request(session, keys.control("stop"), None, ControlReply, timeout=10)
-        seed += 1
+            try:
+                robot.reset("two-target", "up", seed)
+                episode = robot.start(RobotMode.AUTONOMOUS)
+            except RobotRefused as exc:
+                say(f"episode {seed}: refused ({exc}); clearing any fault")
+                with contextlib.suppress(RobotRefused):
+                    robot.control(ControlAction.CLEAR_FAULT)
+                outcomes["refused"] = outcomes.get("refused", 0) + 1
+                seed += 1
+                continue
+            result = robot.wait(episode, max(1.0, end - time.monotonic()))
+            key = result.outcome or "unfinished"
+            outcomes[key] = outcomes.get(key, 0) + 1
+            say(f"episode {seed}: {key}")
+            seed += 1
     return outcomes
 
 
