@@ -31,6 +31,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "services.controller.replay_cli",
     "services.policy.serve_cli",
     "services.controller.run_cli",
+    "bivla.cli.up",
+    "bivla.cli.demo",
     "services.language.cli",
     "services.gateway.cli",
     "services.policy.cli",

@@ -140,3 +140,30 @@ def load_training_state(folder: Path, optimizer: torch.optim.Optimizer) -> int:
         raise CheckpointError(f"{folder}: optimizer state does not fit this model: {exc}") from exc
     torch.set_rng_state(tensors["rng.torch"])
     return int(data["step"])
+
+
+def export_checkpoint(source: Path, target: Path, half: bool = True) -> Path:
+    """Copy a checkpoint for shipping: config, stats and weights, no training state.
+
+    ``half`` stores floating-point weights as float16 (half the size); loading casts them back
+    to the model's float32 (``load_state_dict`` copies with conversion), so predictions differ
+    only by float16 rounding. Returns the written weights file.
+    """
+    ckpt = load_checkpoint(source)
+    target.mkdir(parents=True, exist_ok=True)
+    weights = {
+        name: (tensor.half() if half and tensor.is_floating_point() else tensor).contiguous()
+        for name, tensor in ckpt.weights.items()
+    }
+    _replace(target / MODEL, lambda tmp: save_file(weights, str(tmp)))
+    _replace(target / STATS, ckpt.stats.save)
+    meta = {
+        "format": FORMAT,
+        "model": ckpt.config.to_dict(),
+        "step": ckpt.step,
+        **ckpt.info,
+        "exported_from": str(source),
+        "weights_dtype": "float16" if half else "float32",
+    }
+    _write_json(target / CONFIG, meta)
+    return target / MODEL

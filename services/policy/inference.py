@@ -83,7 +83,7 @@ class Policy:
         )
         state = obs.follower.reshape(-1).astype(np.float32)
         state = (state - self.stats.state_mean) / self.stats.state_std
-        as_t = lambda a: torch.from_numpy(np.ascontiguousarray(a))[None].to(self.device)  # noqa: E731
+        as_t = lambda a: torch.from_numpy(np.array(a))[None].to(self.device)  # noqa: E731
         return PolicyBatch(as_t(state), as_t(images), None if text is None else as_t(text))
 
     @torch.inference_mode()

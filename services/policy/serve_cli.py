@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,6 +23,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_arguments(serve)
     serve.set_defaults(func=_serve)
+    export = commands.add_parser(
+        "export",
+        help="copy a checkpoint for shipping (float16 weights, no training state)",
+        description="Write config, stats and weights of SOURCE into TARGET; --float32 keeps "
+        "full precision.",
+    )
+    export.add_argument("source", type=Path, help="trained checkpoint folder")
+    export.add_argument("target", type=Path, help="folder to write")
+    export.add_argument("--float32", action="store_true", help="keep float32 weights")
+    export.set_defaults(func=_export)
+
+
+def _export(args: argparse.Namespace) -> int:
+    from services.policy.checkpoint import export_checkpoint
+
+    weights = export_checkpoint(args.source, args.target, half=not args.float32)
+    print(f"wrote {args.target} ({weights.stat().st_size / 1e6:.1f} MB of weights)")
+    return 0
 
 
 def _serve(args: argparse.Namespace) -> int:

@@ -48,3 +48,18 @@ def observation(embedding=None, encoder=None, jpeg: bool = True) -> Observation:
         overhead=frame("overhead", jpeg=jpeg), gripper=frame("gripper", 320, 180, jpeg=jpeg),
         instruction="put ball upward", embedding=embedding, encoder=encoder,
     )  # fmt: skip
+
+
+def trained_tiny_checkpoint(out, variant: str = "bi-vla", steps: int = 3):
+    """A tiny checkpoint trained for a few steps on synthetic DABI samples (seconds)."""
+    from services.policy.processing import compute_stats
+    from services.policy.synthetic import SyntheticDabi
+    from services.policy.training import TrainConfig, train
+
+    config = tiny_config(variant=variant)
+    dataset = SyntheticDabi(size=2, chunk_size=config.chunk_size, image_size=(32, 18))
+    stats = compute_stats(dataset[i] for i in range(len(dataset)))
+    embeddings = fake_embeddings(dataset.tasks) if config.use_language else None
+    settings = TrainConfig(steps=steps, batch_size=2, log_every=1, save_every=steps)
+    train(config, settings, dataset, stats, embeddings, out, progress=False)
+    return out

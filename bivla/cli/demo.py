@@ -1,0 +1,115 @@
+"""``bivla demo``: the whole system, then two instructions over HTTP, as ``make demo`` runs it.
+
+Starts every service (``bivla up``'s topology, lockstep clock so a slow machine does not change
+the outcome), posts "put ball downward" then "put ball upward" to the gateway as Two-Target
+autonomous episodes, follows the gateway's event stream, prints each phase and the outcome,
+and says where the web page, the recordings and the topics are. Exit 0 only if both episodes
+ran to an outcome (success or not).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import urllib.request
+from pathlib import Path
+
+from bivla.cli.up import add_up_arguments, launcher_for
+
+INSTRUCTIONS = (("put ball downward", "down"), ("put ball upward", "up"))
+GATEWAY = "http://127.0.0.1:8080"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "demo",
+        help="start everything, send two instructions, show results",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_up_arguments(parser)
+    parser.set_defaults(func=run, clock="lockstep")
+
+
+def post(path: str, body: dict) -> dict:
+    request = urllib.request.Request(
+        f"{GATEWAY}{path}",
+        data=json.dumps(body).encode(),
+        headers={"Content-Type": "application/json"},
+    )
+    with urllib.request.urlopen(request, timeout=30) as response:
+        return json.loads(response.read())
+
+
+def follow(episode: str, say, timeout: float = 300.0) -> str | None:
+    """Print the episode's phases from ``GET /events`` until it ends; returns its outcome."""
+    deadline = time.monotonic() + timeout
+    with urllib.request.urlopen(f"{GATEWAY}/events", timeout=timeout) as stream:
+        for raw in stream:
+            line = raw.decode().strip()
+            if not line.startswith("data:"):
+                if time.monotonic() > deadline:
+                    return None
+                continue
+            event = json.loads(line[5:])
+            if event.get("episode") != episode:
+                continue
+            if event["kind"] == "phase":
+                say(f"    phase {event['phase']} at t={event['time']:.2f} s")
+            elif event["kind"] == "episode_ended":
+                return event.get("outcome")
+    return None
+
+
+def _episodes(say) -> list[str | None]:
+    outcomes = []
+    for seed, (text, condition) in enumerate(INSTRUCTIONS):
+        say(f'instruction "{text}" (two-target, {condition}, seed {seed})')
+        started = post(
+            "/episodes",
+            {
+                "task": "two-target",
+                "condition": condition,
+                "seed": seed,
+                "mode": "autonomous",
+                "instruction": text,
+            },
+        )
+        outcome = follow(started["status"]["episode"], say)
+        say(f"    outcome: {outcome}")
+        outcomes.append(outcome)
+    return outcomes
+
+
+def run(args: argparse.Namespace) -> int:
+    from bivla.bus import BusSettings, open_session
+    from bivla.cli.alive import live_tokens
+    from bivla.keys import service_of_alive_key
+
+    def say(line: str) -> None:
+        print(line, flush=True)
+
+    if not (Path(args.checkpoint) / "config.json").is_file():
+        say(
+            f"bivla demo: no policy checkpoint at {args.checkpoint}: train one with "
+            "`bivla train ... --out DIR` and pass --checkpoint DIR"
+        )
+        return 2
+    launcher, endpoint = launcher_for(args, out=open("/dev/null", "w"))  # noqa: SIM115
+    try:
+        launcher.start(launcher.services[0])
+        with open_session(BusSettings(connect=[endpoint], connect_timeout_ms=10_000)) as s:
+            launcher.is_up = lambda name: (
+                name in {service_of_alive_key(t) for t in live_tokens(s, timeout=1.0)}
+            )
+            say("starting router, language, policy, robot, recorder, gateway ...")
+            launcher.up(args.timeout)
+            outcomes = _episodes(say)
+    finally:
+        launcher.down()
+    say(
+        f"web page: {GATEWAY}/ (while `bivla up` runs)  recordings: {args.data}/recordings  "
+        "topics: `bivla topics`"
+    )
+    return 0 if all(outcome is not None for outcome in outcomes) else 1
