@@ -13,8 +13,9 @@ from bivla.cli.bus_args import add_bus_arguments, bus_settings_from
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("alive", help="list live services (liveliness tokens)",
-                            description=__doc__)
+    parser = sub.add_parser(
+        "alive", help="list live services (liveliness tokens)", description=__doc__
+    )
     parser.add_argument("service", nargs="?", help="exit 0 only if this service is up")
     parser.add_argument("--json", action="store_true", help="print JSON")
     parser.add_argument("--timeout", type=float, default=2.0, help="query timeout, s")

@@ -18,7 +18,6 @@ from pathlib import Path
 from bivla.cli.up import add_up_arguments, launcher_for
 
 INSTRUCTIONS = (("put ball downward", "down"), ("put ball upward", "up"))
-GATEWAY = "http://127.0.0.1:8080"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,9 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run, clock="lockstep")
 
 
-def post(path: str, body: dict) -> dict:
+def post(gateway: str, path: str, body: dict) -> dict:
     request = urllib.request.Request(
-        f"{GATEWAY}{path}",
+        f"{gateway}{path}",
         data=json.dumps(body).encode(),
         headers={"Content-Type": "application/json"},
     )
@@ -42,10 +41,10 @@ def post(path: str, body: dict) -> dict:
         return json.loads(response.read())
 
 
-def follow(episode: str, say, timeout: float = 300.0) -> str | None:
+def follow(gateway: str, episode: str, say, timeout: float = 300.0) -> str | None:
     """Print the episode's phases from ``GET /events`` until it ends; returns its outcome."""
     deadline = time.monotonic() + timeout
-    with urllib.request.urlopen(f"{GATEWAY}/events", timeout=timeout) as stream:
+    with urllib.request.urlopen(f"{gateway}/events", timeout=timeout) as stream:
         for raw in stream:
             line = raw.decode().strip()
             if not line.startswith("data:"):
@@ -62,11 +61,12 @@ def follow(episode: str, say, timeout: float = 300.0) -> str | None:
     return None
 
 
-def _episodes(say) -> list[str | None]:
+def _episodes(gateway: str, say) -> list[str | None]:
     outcomes = []
     for seed, (text, condition) in enumerate(INSTRUCTIONS):
         say(f'instruction "{text}" (two-target, {condition}, seed {seed})')
         started = post(
+            gateway,
             "/episodes",
             {
                 "task": "two-target",
@@ -76,7 +76,7 @@ def _episodes(say) -> list[str | None]:
                 "instruction": text,
             },
         )
-        outcome = follow(started["status"]["episode"], say)
+        outcome = follow(gateway, started["status"]["episode"], say)
         say(f"    outcome: {outcome}")
         outcomes.append(outcome)
     return outcomes
@@ -105,11 +105,11 @@ def run(args: argparse.Namespace) -> int:
             )
             say("starting router, language, policy, robot, recorder, gateway ...")
             launcher.up(args.timeout)
-            outcomes = _episodes(say)
+            outcomes = _episodes(f"http://127.0.0.1:{args.gateway_port}", say)
     finally:
         launcher.down()
     say(
-        f"web page: {GATEWAY}/ (while `bivla up` runs)  recordings: {args.data}/recordings  "
-        "topics: `bivla topics`"
+        f"web page: http://127.0.0.1:{args.gateway_port}/ (while `bivla up` runs)  "
+        f"recordings: {args.data}/recordings  topics: `bivla topics`"
     )
     return 0 if all(outcome is not None for outcome in outcomes) else 1

@@ -33,6 +33,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "services.controller.run_cli",
     "bivla.cli.up",
     "bivla.cli.demo",
+    "bivla.cli.compose",
     "services.language.cli",
     "services.gateway.cli",
     "services.policy.cli",

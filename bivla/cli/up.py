@@ -8,7 +8,13 @@ import os
 import sys
 from pathlib import Path
 
-from bivla.deploy.topology import DATA_DIR, DEFAULT_CHECKPOINT, ROUTER_PORT, topology
+from bivla.deploy.topology import (
+    DATA_DIR,
+    DEFAULT_CHECKPOINT,
+    GATEWAY_PORT,
+    ROUTER_PORT,
+    topology,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,6 +38,12 @@ def add_up_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--encoder", default="minilm", help="language encoder (default minilm)")
     parser.add_argument("--port", type=int, default=ROUTER_PORT, help="router port (loopback)")
     parser.add_argument(
+        "--gateway-port",
+        type=int,
+        default=GATEWAY_PORT,
+        help=f"gateway HTTP port on 127.0.0.1 (default {GATEWAY_PORT})",
+    )
+    parser.add_argument(
         "--timeout", type=float, default=180.0, help="seconds to wait for every service to come up"
     )
 
@@ -53,6 +65,7 @@ def launcher_for(args: argparse.Namespace, out=sys.stdout):
         "BIVLA_ZENOH_CONNECT": endpoint,
         "BIVLA_ZENOH_CONNECT_TIMEOUT_MS": "-1",
         "PYTHONUNBUFFERED": "1",
+        "BIVLA_GATEWAY_PORT": str(args.gateway_port),
     }
     return Launcher(services, env, out, is_up=lambda name: False), endpoint
 
@@ -80,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
                 launcher.up(args.timeout)
                 launcher.say(
                     f"bivla up: all services are up; router {endpoint}, gateway "
-                    f"http://127.0.0.1:8080/ ; Ctrl-C stops everything"
+                    f"http://127.0.0.1:{args.gateway_port}/ ; Ctrl-C stops everything"
                 )
                 launcher.watch(stop)
         finally:

@@ -56,8 +56,13 @@ class Launcher:
         is_up: ``is_up(service_name) -> bool``: the liveliness check (a Zenoh query).
     """
 
-    def __init__(self, services: Sequence[ServiceSpec], env: dict[str, str], out: TextIO,
-                 is_up: Callable[[str], bool]) -> None:
+    def __init__(
+        self,
+        services: Sequence[ServiceSpec],
+        env: dict[str, str],
+        out: TextIO,
+        is_up: Callable[[str], bool],
+    ) -> None:
         self.services = list(services)
         self.env = env
         self.out = out
@@ -68,8 +73,13 @@ class Launcher:
     def start(self, spec: ServiceSpec) -> Running:
         command = [sys.executable, "-u", "-m", spec.module, *spec.args]
         process = subprocess.Popen(
-            command, env={**self.env, **spec.env}, stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT, text=True, bufsize=1, start_new_session=True,
+            command,
+            env={**self.env, **spec.env},
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            bufsize=1,
+            start_new_session=True,
             preexec_fn=_die_with_parent,
         )
         running = Running(spec, process)
@@ -114,8 +124,10 @@ class Launcher:
                 continue
             running.reported = True
             last = "\n    ".join(list(running.tail)[-5:]) or "(no output)"
-            message = (f"service {running.spec.name} exited with code "
-                       f"{running.process.returncode}; last lines:\n    {last}")
+            message = (
+                f"service {running.spec.name} exited with code "
+                f"{running.process.returncode}; last lines:\n    {last}"
+            )
             if raise_error:
                 raise LaunchError(message)
             self.say(f"bivla up: {message}")

@@ -42,21 +42,40 @@ class ServiceSpec:
         return self.name != "router"
 
 
-def topology(checkpoint: str = DEFAULT_CHECKPOINT, data_dir: str = DATA_DIR,
-             clock: str = "realtime", encoder: str = "minilm") -> tuple[ServiceSpec, ...]:
+def topology(
+    checkpoint: str = DEFAULT_CHECKPOINT,
+    data_dir: str = DATA_DIR,
+    clock: str = "realtime",
+    encoder: str = "minilm",
+) -> tuple[ServiceSpec, ...]:
     """The services in start order. Paths are relative to the working directory."""
     recordings = str(Path(data_dir) / "recordings")
     return (
-        ServiceSpec("router", "bivla.cli.main", ("router", "--listen",
-                                                 f"tcp/0.0.0.0:{ROUTER_PORT}")),
-        ServiceSpec("language", "services.language", env={"BIVLA_LANGUAGE_ENCODER": encoder},
-                    depends_on=("router",)),
-        ServiceSpec("policy", "services.policy", ("--checkpoint", checkpoint),
-                    depends_on=("router",)),
-        ServiceSpec("robot", "services.controller", env={"BIVLA_ROBOT_CLOCK": clock},
-                    depends_on=("router",)),
-        ServiceSpec("recorder", "services.recorder", env={"BIVLA_RECORDER_ROOT": recordings},
-                    depends_on=("router",)),
-        ServiceSpec("gateway", "services.gateway", depends_on=("router", "robot", "language"),
-                    ports=(f"127.0.0.1:{GATEWAY_PORT}:{GATEWAY_PORT}",)),
+        ServiceSpec(
+            "router", "bivla.cli.main", ("router", "--listen", f"tcp/0.0.0.0:{ROUTER_PORT}")
+        ),
+        ServiceSpec(
+            "language",
+            "services.language",
+            env={"BIVLA_LANGUAGE_ENCODER": encoder},
+            depends_on=("router",),
+        ),
+        ServiceSpec(
+            "policy", "services.policy", ("--checkpoint", checkpoint), depends_on=("router",)
+        ),
+        ServiceSpec(
+            "robot", "services.controller", env={"BIVLA_ROBOT_CLOCK": clock}, depends_on=("router",)
+        ),
+        ServiceSpec(
+            "recorder",
+            "services.recorder",
+            env={"BIVLA_RECORDER_ROOT": recordings},
+            depends_on=("router",),
+        ),
+        ServiceSpec(
+            "gateway",
+            "services.gateway",
+            depends_on=("router", "robot", "language"),
+            ports=(f"127.0.0.1:{GATEWAY_PORT}:{GATEWAY_PORT}",),
+        ),
     )

@@ -29,7 +29,8 @@ class ExecutorConfig:
     """Settings of the chunk executor.
 
     Attributes:
-        requery_s: ask for the next chunk when less than this many seconds of targets are left.
+        requery_s: ask for the next chunk when less than this many seconds of targets are left
+            (at most half a chunk: a policy with short chunks is not asked every tick).
         stale_timeout_s: no chunk for this long (s) while running -> stale (hold).
         ensemble: merge overlapping chunks with temporal ensembling (else newest chunk wins).
         ensemble_m: ACT's ``m`` in ``exp(-m * i)``; larger trusts older predictions more.
@@ -58,6 +59,7 @@ class ChunkExecutor:
         self._slots: dict[int, list[np.ndarray]] = {}
         self._last_arrival: float | None = None
         self._in_flight: bool = False
+        self._chunk_s: float | None = None
         self.chunks_received = 0
 
     def reset(self) -> None:
@@ -94,6 +96,7 @@ class ChunkExecutor:
         self._drop_old(now)
         self._last_arrival = now
         self._in_flight = False
+        self._chunk_s = len(actions) * dt
         self.chunks_received += 1
 
     def _drop_old(self, now: float) -> None:
@@ -109,7 +112,10 @@ class ChunkExecutor:
 
     def needs_request(self, now: float) -> bool:
         """True when a chunk should be requested now (none in flight, few targets left)."""
-        return not self._in_flight and self.remaining_s(now) < self.config.requery_s
+        threshold = self.config.requery_s
+        if self._chunk_s is not None:
+            threshold = min(threshold, 0.5 * self._chunk_s)
+        return not self._in_flight and self.remaining_s(now) < threshold
 
     def is_stale(self, now: float) -> bool:
         """True when the targets ran out or no chunk arrived within the stale timeout."""

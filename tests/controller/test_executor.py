@@ -101,3 +101,10 @@ def test_reset_forgets_everything() -> None:
 def test_config_is_validated() -> None:
     with pytest.raises(ConfigError, match="requery_s"):
         ExecutorConfig(requery_s=0).validate()
+
+
+def test_short_chunks_are_requested_at_half_their_length_not_every_tick() -> None:
+    executor = ChunkExecutor(ExecutorConfig(requery_s=0.2))
+    executor.add_chunk(0.0, DT, ramp(0.0, 5), now=0.0)  # 50 ms of targets
+    assert not executor.needs_request(0.02)  # 30 ms left: more than half a chunk
+    assert executor.needs_request(0.03)  # 20 ms left
