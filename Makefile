@@ -23,8 +23,9 @@ lint: setup
 test: setup lint
 	$(BIN)/pytest
 
+# Every service as a local process, two instructions over HTTP, phases and outcomes printed.
 demo: setup
-	@echo "make demo: not yet (the deployment issue wires it up); see README for what runs today"
+	$(BIN)/bivla demo --checkpoint checkpoints/bi-vla-default
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache
