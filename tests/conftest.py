@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import os
-import threading
 from collections.abc import Iterator
 
 import pytest
 from loopback import free_port
 
-from bivla.bus import BusSettings, run_router
+from bivla.bus import BusSettings, embedded_router
 
 
 @pytest.fixture(autouse=True)
@@ -25,17 +24,8 @@ def _offline_caches(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytes
 @pytest.fixture(scope="module")
 def router_endpoint() -> Iterator[str]:
     """A real embedded Zenoh router (multicast off) on a loopback port, for one test module."""
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    stop, ready = threading.Event(), threading.Event()
-    thread = threading.Thread(target=run_router, args=(stop, [endpoint], ready), daemon=True)
-    thread.start()
-    if not ready.wait(10):
-        raise RuntimeError(f"embedded router did not start on {endpoint}")
-    try:
-        yield endpoint
-    finally:
-        stop.set()
-        thread.join(5)
+    with embedded_router([f"tcp/127.0.0.1:{free_port()}"]) as listen:
+        yield listen[0]
 
 
 @pytest.fixture()

@@ -7,7 +7,7 @@ logic modules never import zenoh.
 from bivla.bus.config import DEFAULT_ROUTER_ENDPOINT, BusSettings, zenoh_config
 from bivla.bus.inbox import Inbox, InboxStats, Overflow
 from bivla.bus.presence import Presence
-from bivla.bus.router import router_settings, run_router
+from bivla.bus.router import embedded_router, router_settings, run_router
 from bivla.bus.rpc import Handler, Service, request
 from bivla.bus.session import init_zenoh_logging, open_session
 from bivla.bus.subscriber import Raw, Received, Subscription
@@ -26,6 +26,7 @@ __all__ = [
     "RequestError",
     "Service",
     "Subscription",
+    "embedded_router",
     "init_zenoh_logging",
     "open_session",
     "request",

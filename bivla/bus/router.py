@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import threading
+from collections.abc import Iterator
 
 from bivla.bus.config import DEFAULT_ROUTER_ENDPOINT, BusSettings
 from bivla.bus.session import open_session
+from bivla.errors import BusError
 
 
 def router_settings(listen: list[str] | None = None) -> BusSettings:
@@ -27,3 +30,22 @@ def run_router(
         if ready is not None:
             ready.set()
         stop.wait()
+
+
+@contextlib.contextmanager
+def embedded_router(listen: list[str], timeout: float = 10.0) -> Iterator[list[str]]:
+    """Run a router on a thread of this process while the ``with`` block runs (tests, benches).
+
+    Raises:
+        BusError: it did not start listening within ``timeout`` s.
+    """
+    stop, ready = threading.Event(), threading.Event()
+    thread = threading.Thread(target=run_router, args=(stop, listen, ready), daemon=True)
+    thread.start()
+    if not ready.wait(timeout):
+        raise BusError(f"embedded router did not start on {', '.join(listen)}")
+    try:
+        yield listen
+    finally:
+        stop.set()
+        thread.join(5)

@@ -18,7 +18,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -103,10 +102,32 @@ def _episodes(session, seconds: float, say) -> dict[str, int]:
     return outcomes
 
 
-def run(args: argparse.Namespace) -> int:
+def _measure(args: argparse.Namespace, env: dict[str, str], tmp: Path, tap: _Tap, say):
+    """Replay policy + realtime robot as processes; episodes while ``tap`` listens."""
     from bivla import keys
-    from bivla.bus import BusSettings, Subscription, open_session, run_router
+    from bivla.bus import BusSettings, Subscription, open_session
     from bivla.messages import Frame, JointSample
+
+    policy = _spawn(["replay-policy", str(tmp / "demo.npz")], env)
+    robot = _spawn(["robot", "--clock", "realtime", "--stats-out", str(tmp / "robot.json")], env)
+    try:
+        with open_session(BusSettings(connect=[env["BIVLA_ZENOH_CONNECT"]])) as session:
+            _wait_tokens(session, ("robot", "policy"))
+            with (
+                Subscription(session, keys.joints(), tap.joint, JointSample),
+                Subscription(session, "bivla/omx0/camera/*", tap.frame, Frame),
+            ):
+                say(f"running autonomous episodes for {args.seconds:g} s ...")
+                outcomes = _episodes(session, args.seconds, say)
+                time.sleep(0.5)
+    finally:
+        _interrupt(robot)
+        _interrupt(policy)
+    return outcomes
+
+
+def run(args: argparse.Namespace) -> int:
+    from bivla.bus import embedded_router
     from services.controller.demo import scripted_demonstration
     from services.controller.runstats import percentiles
 
@@ -116,31 +137,12 @@ def run(args: argparse.Namespace) -> int:
 
     endpoint = f"tcp/127.0.0.1:{args.port}"
     env = {**os.environ, "BIVLA_ZENOH_CONNECT": endpoint, "BIVLA_ZENOH_MODE": "client"}
-    stop_router, ready = threading.Event(), threading.Event()
-    router = threading.Thread(target=run_router, args=(stop_router, [endpoint], ready), daemon=True)
-    router.start()
-    ready.wait(10)
     tmp = Path(tempfile.mkdtemp(prefix="bivla-bench-"))
     say("recording a scripted demonstration for the replay policy ...")
     scripted_demonstration("two-target", "up", 0).save(tmp / "demo.npz")
-    policy = _spawn(["replay-policy", str(tmp / "demo.npz")], env)
-    robot = _spawn(["robot", "--clock", "realtime", "--stats-out", str(tmp / "robot.json")], env)
     tap = _Tap()
-    try:
-        with open_session(BusSettings(connect=[endpoint])) as session:
-            _wait_tokens(session, ("robot", "policy"))
-            with (
-                Subscription(session, keys.joints(), tap.joint, JointSample),
-                Subscription(session, "bivla/omx0/camera/*", tap.frame, Frame),
-            ):
-                say(f"running autonomous episodes for {args.seconds:g} s ...")
-                outcomes = _episodes(session, args.seconds, say)
-                time.sleep(0.5)
-            _interrupt(robot)
-    finally:
-        _interrupt(robot)
-        _interrupt(policy)
-        stop_router.set()
+    with embedded_router([endpoint]):
+        outcomes = _measure(args, env, tmp, tap, say)
     stats = json.loads((tmp / "robot.json").read_text())
     seq = np.asarray(tap.seq)
     lost = int(np.clip(np.diff(np.sort(seq)) - 1, 0, None).sum()) if seq.size > 1 else None

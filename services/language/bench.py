@@ -78,19 +78,10 @@ def _free_port() -> int:
 
 @contextmanager
 def _router() -> Iterator[str]:
-    from bivla.bus import run_router
+    from bivla.bus import embedded_router
 
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
-    stop, ready = threading.Event(), threading.Event()
-    thread = threading.Thread(target=run_router, args=(stop, [endpoint], ready), daemon=True)
-    thread.start()
-    if not ready.wait(10):
-        raise RuntimeError(f"embedded router did not start on {endpoint}")
-    try:
-        yield endpoint
-    finally:
-        stop.set()
-        thread.join(5)
+    with embedded_router([f"tcp/127.0.0.1:{_free_port()}"]) as listen:
+        yield listen[0]
 
 
 def _ms(samples: list[float]) -> dict[str, float]:
