@@ -6,7 +6,7 @@ logic modules never import zenoh.
 
 from bivla.bus.config import DEFAULT_ROUTER_ENDPOINT, BusSettings, zenoh_config
 from bivla.bus.inbox import Inbox, InboxStats, Overflow
-from bivla.bus.presence import Presence
+from bivla.bus.presence import Presence, live_services, live_tokens
 from bivla.bus.router import embedded_router, router_settings, run_router
 from bivla.bus.rpc import Handler, Service, request
 from bivla.bus.session import init_zenoh_logging, open_session
@@ -28,6 +28,8 @@ __all__ = [
     "Subscription",
     "embedded_router",
     "init_zenoh_logging",
+    "live_services",
+    "live_tokens",
     "open_session",
     "request",
     "router_settings",

@@ -84,3 +84,14 @@ class Presence:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def live_tokens(session: zenoh.Session, timeout: float = 2.0) -> list[str]:
+    """Keys of every liveliness token under ``bivla/alive/**``, sorted."""
+    replies = session.liveliness().get(keys.ALIVE_ALL, timeout=timeout)
+    return sorted(str(r.ok.key_expr) for r in replies if r.ok is not None)
+
+
+def live_services(session: zenoh.Session, timeout: float = 1.0) -> set[str]:
+    """Names of the services that hold at least one token."""
+    return {keys.service_of_alive_key(token) or token for token in live_tokens(session, timeout)}

@@ -23,14 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def live_tokens(session, timeout: float = 2.0) -> list[str]:
-    """Keys of every liveliness token under ``bivla/alive/**``."""
-    replies = session.liveliness().get(keys.ALIVE_ALL, timeout=timeout)
-    return sorted(str(r.ok.key_expr) for r in replies if r.ok is not None)
-
-
 def run(args: argparse.Namespace) -> int:
-    from bivla.bus import open_session
+    from bivla.bus import live_tokens, open_session
 
     with open_session(bus_settings_from(args)) as session:
         tokens = live_tokens(session, args.timeout)

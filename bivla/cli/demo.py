@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 import urllib.request
 from pathlib import Path
@@ -83,33 +84,21 @@ def _episodes(gateway: str, say) -> list[str | None]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from bivla.bus import BusSettings, open_session
-    from bivla.cli.alive import live_tokens
-    from bivla.keys import service_of_alive_key
+    from bivla.deploy.launcher import running
 
     def say(line: str) -> None:
         print(line, flush=True)
 
     if not (Path(args.checkpoint) / "config.json").is_file():
-        say(
-            f"bivla demo: no policy checkpoint at {args.checkpoint}: train one with "
-            "`bivla train ... --out DIR` and pass --checkpoint DIR"
-        )
+        say(f"bivla demo: no policy checkpoint at {args.checkpoint}: train one with "
+            "`bivla train ... --out DIR` and pass --checkpoint DIR")  # fmt: skip
         return 2
-    launcher, endpoint = launcher_for(args, out=open("/dev/null", "w"))  # noqa: SIM115
-    try:
-        launcher.start(launcher.services[0])
-        with open_session(BusSettings(connect=[endpoint], connect_timeout_ms=10_000)) as s:
-            launcher.is_up = lambda name: (
-                name in {service_of_alive_key(t) for t in live_tokens(s, timeout=1.0)}
-            )
-            say("starting router, language, policy, robot, recorder, gateway ...")
-            launcher.up(args.timeout)
-            outcomes = _episodes(f"http://127.0.0.1:{args.gateway_port}", say)
-    finally:
-        launcher.down()
-    say(
-        f"web page: http://127.0.0.1:{args.gateway_port}/ (while `bivla up` runs)  "
-        f"recordings: {args.data}/recordings  topics: `bivla topics`"
-    )
+    gateway = f"http://127.0.0.1:{args.gateway_port}"
+    with open(os.devnull, "w") as quiet:  # service logs stay in the launcher's per-service tail
+        launcher, endpoint = launcher_for(args, out=quiet)
+        say("starting router, language, policy, robot, recorder, gateway ...")
+        with running(launcher, endpoint, args.timeout):
+            outcomes = _episodes(gateway, say)
+    say(f"web page: {gateway}/ (run `bivla up` to keep it)  recordings: "
+        f"{args.data}/recordings  topics: `bivla topics`")  # fmt: skip
     return 0 if all(outcome is not None for outcome in outcomes) else 1

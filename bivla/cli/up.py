@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from bivla.deploy.topology import (
@@ -48,16 +49,16 @@ def add_up_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def launcher_for(args: argparse.Namespace, out=sys.stdout):
-    """A :class:`~bivla.deploy.launcher.Launcher` for ``args`` (router on loopback)."""
+def launcher_for(args: argparse.Namespace, out=sys.stdout, only: set[str] | None = None):
+    """A launcher of the topology for ``args`` (router on 127.0.0.1:``args.port``), limited to
+    the services named in ``only`` when given; returns it and the router endpoint."""
     from bivla.deploy.launcher import Launcher
 
     endpoint = f"tcp/127.0.0.1:{args.port}"
     services = [
-        spec
-        if spec.name != "router"
-        else type(spec)(spec.name, spec.module, ("router", "--listen", endpoint))
+        spec if spec.name != "router" else replace(spec, args=("router", "--listen", endpoint))
         for spec in topology(args.checkpoint, args.data, args.clock, args.encoder)
+        if only is None or spec.name in only
     ]
     env = {
         **os.environ,
@@ -71,32 +72,19 @@ def launcher_for(args: argparse.Namespace, out=sys.stdout):
 
 
 def run(args: argparse.Namespace) -> int:
-    from bivla.bus import BusSettings, open_session
-    from bivla.cli.alive import live_tokens
-    from bivla.keys import service_of_alive_key
+    from bivla.deploy.launcher import running
     from bivla.lifecycle import shutdown_on_signals
 
     if not Path(args.checkpoint).is_dir():
-        print(
-            f"bivla up: no policy checkpoint at {args.checkpoint} (see --checkpoint)",
-            file=sys.stderr,
-        )
+        print(f"bivla up: no policy checkpoint at {args.checkpoint} (see --checkpoint)",
+              file=sys.stderr)  # fmt: skip
         return 2
     launcher, endpoint = launcher_for(args)
-    with shutdown_on_signals() as stop:
-        try:
-            launcher.start(launcher.services[0])  # the router first: the session needs it
-            with open_session(BusSettings(connect=[endpoint], connect_timeout_ms=10_000)) as s:
-                launcher.is_up = lambda name: (
-                    name in {service_of_alive_key(t) for t in live_tokens(s, timeout=1.0)}
-                )
-                launcher.up(args.timeout)
-                launcher.say(
-                    f"bivla up: all services are up; router {endpoint}, gateway "
-                    f"http://127.0.0.1:{args.gateway_port}/ ; Ctrl-C stops everything"
-                )
-                launcher.watch(stop)
-        finally:
-            launcher.say("bivla up: stopping ...")
-            launcher.down()
+    with shutdown_on_signals() as stop, running(launcher, endpoint, args.timeout):
+        launcher.say(
+            f"bivla up: all services are up; router {endpoint}, gateway "
+            f"http://127.0.0.1:{args.gateway_port}/ ; Ctrl-C stops everything"
+        )
+        launcher.watch(stop)
+        launcher.say("bivla up: stopping ...")
     return 0

@@ -9,6 +9,7 @@ reverse order, SIGINT first and SIGKILL after a grace period: no orphans.
 from __future__ import annotations
 
 import collections
+import contextlib
 import ctypes
 import os
 import signal
@@ -16,7 +17,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import TextIO
 
@@ -151,3 +152,19 @@ class Launcher:
                 self.say(f"bivla up: {running.spec.name} ignored SIGINT; killing it")
                 os.killpg(running.process.pid, signal.SIGKILL)
                 running.process.wait()
+
+
+@contextlib.contextmanager
+def running(launcher: Launcher, endpoint: str, timeout: float) -> Iterator[object]:
+    """Start the router (the first service), then the others; yield a session on the router
+    once every token is up; stop everything on the way out, whatever happened."""
+    from bivla.bus import BusSettings, live_services, open_session
+
+    try:
+        launcher.start(launcher.services[0])
+        with open_session(BusSettings(connect=[endpoint], connect_timeout_ms=10_000)) as session:
+            launcher.is_up = lambda name: name in live_services(session)
+            launcher.up(timeout)
+            yield session
+    finally:
+        launcher.down()

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -54,27 +53,18 @@ def summary(results: list[Any]) -> dict[str, Any]:
 
 
 def _own_services(args: argparse.Namespace):
-    from bivla.deploy.launcher import Launcher
-    from bivla.deploy.topology import ServiceSpec
+    """A launcher of the topology's router, policy, robot (and language, when the checkpoint
+    needs an encoder), on the private port."""
+    from bivla.cli.up import launcher_for
 
-    endpoint = f"tcp/127.0.0.1:{args.port}"
-    specs = [ServiceSpec("router", "bivla.cli.main", ("router", "--listen", endpoint))]
     encoder = needs_language(args.policy)
-    if encoder:
-        specs.append(
-            ServiceSpec("language", "services.language", env={"BIVLA_LANGUAGE_ENCODER": encoder})
-        )
-    specs += [
-        ServiceSpec("policy", "services.policy", ("--checkpoint", str(args.policy))),
-        ServiceSpec("robot", "services.controller", ("--clock", args.clock)),
-    ]
-    env = {
-        **os.environ,
-        "BIVLA_ZENOH_MODE": "client",
-        "BIVLA_ZENOH_CONNECT": endpoint,
-        "BIVLA_ZENOH_CONNECT_TIMEOUT_MS": "-1",
-    }
-    return Launcher(specs, env, sys.stderr, lambda name: False), endpoint, bool(encoder)
+    only = {"router", "policy", "robot"} | ({"language"} if encoder else set())
+    setup = argparse.Namespace(
+        checkpoint=str(args.policy), data="data", clock=args.clock,
+        encoder=encoder or "minilm", port=args.port, gateway_port=0,
+    )  # fmt: skip
+    launcher, endpoint = launcher_for(setup, out=sys.stderr, only=only)
+    return launcher, endpoint, bool(encoder)
 
 
 def _episodes(session, args: argparse.Namespace, language: bool, say) -> list[Any]:
@@ -96,63 +86,41 @@ def _episodes(session, args: argparse.Namespace, language: bool, say) -> list[An
 
 
 def run(args: argparse.Namespace) -> int:
-    from bivla.bus import BusSettings, open_session
-    from bivla.cli.alive import live_tokens
-    from bivla.keys import service_of_alive_key
+    from bivla.bus import BusSettings, live_services, open_session
+    from bivla.deploy.launcher import running
 
     def say(line: str) -> None:
         if not args.json:
             print(line, file=sys.stderr, flush=True)
 
-    launcher = None
     if args.policy is not None:
         launcher, endpoint, language = _own_services(args)
-        launcher.start(launcher.services[0])
+        say("starting router, policy, robot ...")
+        with running(launcher, endpoint, 300.0) as session:
+            results = _episodes(session, args, language, say)
     else:
-        endpoint, language = "tcp/127.0.0.1:7447", True
-    try:
-        with open_session(BusSettings(connect=[endpoint], connect_timeout_ms=10_000)) as s:
-            up = lambda: {service_of_alive_key(t) for t in live_tokens(s, 1.0)}  # noqa: E731
-            if launcher is not None:
-                launcher.is_up = lambda name: name in up()
-                say("starting router, policy, robot ...")
-                launcher.up(300.0)
-            elif not {"robot", "policy"} <= up():
-                print(
-                    "bivla run: no robot and policy on the network; pass --policy DIR to "
-                    "start them",
-                    file=sys.stderr,
-                )
+        with open_session(BusSettings()) as session:
+            up = live_services(session)
+            if not {"robot", "policy"} <= up:
+                print("bivla run: no robot and policy on the network; pass --policy DIR to "
+                      "start them", file=sys.stderr)  # fmt: skip
                 return 2
-            language = language and "language" in up()
-            results = _episodes(s, args, language, say)
-    finally:
-        if launcher is not None:
-            launcher.down()
-    report = {
-        "task": args.task,
-        "condition": args.condition,
-        "clock": args.clock,
-        "policy": str(args.policy) if args.policy else "running services",
-        "rates": summary(results),
-        "episodes": [
-            {
-                "seed": r.seed,
-                "outcome": r.outcome,
-                "phases": r.phases,
-                "duration": r.duration,
-                "watchdog": r.watchdog,
-            }
-            for r in results
-        ],
-    }
+            results = _episodes(session, args, "language" in up, say)
+    _report(args, results)
+    return 0
+
+
+def _report(args: argparse.Namespace, results: list[Any]) -> None:
+    episodes = [
+        {"seed": r.seed, "outcome": r.outcome, "phases": r.phases, "duration": r.duration,
+         "watchdog": r.watchdog}
+        for r in results
+    ]  # fmt: skip
+    report = {"task": args.task, "condition": args.condition, "clock": args.clock,
+              "policy": str(args.policy) if args.policy else "running services",
+              "rates": summary(results), "episodes": episodes}  # fmt: skip
     if args.json:
         print(json.dumps(report, indent=2))
-    else:
-        rates = report["rates"]
-        print(
-            f"{args.task} {args.condition}: "
-            + "  ".join(f"{k} {100 * v:.0f}%" for k, v in rates.items())
-            + f"  ({len(results)} episodes)"
-        )
-    return 0
+        return
+    rates = "  ".join(f"{k} {100 * v:.0f}%" for k, v in report["rates"].items())
+    print(f"{args.task} {args.condition}: {rates}  ({len(results)} episodes)")
