@@ -40,7 +40,9 @@ class Outbox:
     """Publishes the robot's joints, frames and events from a thread of its own."""
 
     def __init__(self, session: zenoh.Session, robot: str, capacity: int = 50_000) -> None:
-        block, drop = zenoh.CongestionControl.BLOCK, zenoh.CongestionControl.DROP
+        # BLOCK everywhere: the recorder must get every sample and frame. Only this thread
+        # waits on a congested network; the 1 kHz thread just fills the bounded inbox.
+        block = zenoh.CongestionControl.BLOCK
         self._joints = session.declare_publisher(
             keys.joints(robot), congestion_control=block, express=True
         )
@@ -51,7 +53,7 @@ class Outbox:
             priority=zenoh.Priority.INTERACTIVE_HIGH,
         )
         self._cameras = {
-            name: session.declare_publisher(keys.camera(name, robot), congestion_control=drop)
+            name: session.declare_publisher(keys.camera(name, robot), congestion_control=block)
             for name in CAMERAS
         }
         self._inbox: Inbox[Message] = Inbox(capacity)
