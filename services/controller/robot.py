@@ -186,6 +186,11 @@ class Robot:
     def _feed_executor(self, episode: AutonomousEpisode) -> None:
         while self._chunks:
             self._receive(episode, *self._chunks.popleft())
+        if len(self.frames.latest()) < 2:
+            # A new scene's render thread has not drawn yet (realtime): ask on a later tick.
+            self.frames.capture(episode.info.id)
+            if len(self.frames.latest()) < 2:
+                return
         observation = episode.want_request()
         if observation is None:
             return
@@ -216,9 +221,6 @@ class Robot:
     def build_observation(self, now: float, seq: int) -> Observation:
         """The policy's view now: follower state, latest frames, instruction embedding."""
         frames = self.frames.latest()
-        if len(frames) < 2:
-            self.frames.capture(self.episode.info.id if self.episode else None)
-            frames = self.frames.latest()
         text, embedding, encoder = self.instruction or ("", None, None)
         return Observation(
             robot=self.settings.robot,
