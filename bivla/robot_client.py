@@ -26,7 +26,12 @@ from bivla.messages import (
 
 
 class RobotRefused(BivlaError):
-    """The robot refused a control request, failed it, or did not answer."""
+    """The robot refused a control request, failed it, or did not answer. ``code`` is the
+    refusal's kind (:class:`~bivla.messages.ControlReply` ``code``; ``None`` if no reply)."""
+
+    def __init__(self, message: str, code: str | None = None) -> None:
+        super().__init__(message)
+        self.code = code
 
 
 @dataclass
@@ -96,13 +101,20 @@ class RobotClient:
         except (RemoteError, NoReplyError, DecodeError) as exc:
             raise RobotRefused(f"{action.value} failed: {exc}") from None
         if not reply.ok:
-            raise RobotRefused(f"the robot refused {action.value}: {reply.error}")
+            raise RobotRefused(f"the robot refused {action.value}: {reply.error}", reply.code)
         return reply.status
 
-    def reset(self, task: str, condition: str, seed: int) -> RobotStatus:
-        return self.control(
-            ControlAction.RESET, ControlRequest(task=task, condition=condition, seed=seed)
-        )
+    def reset(self, task: str, condition: str, seed: int, clear_fault: bool = False) -> RobotStatus:
+        """Load a scene; with ``clear_fault``, release a latched fault first if there is one
+        (an evaluation continues after an episode that ended in fault)."""
+        request = ControlRequest(task=task, condition=condition, seed=seed)
+        try:
+            return self.control(ControlAction.RESET, request)
+        except RobotRefused as exc:
+            if not (clear_fault and exc.code == "fault"):
+                raise
+        self.control(ControlAction.CLEAR_FAULT)
+        return self.control(ControlAction.RESET, request)
 
     def set_instruction(self, text: str) -> RobotStatus:
         """Set the instruction (the robot asks the language service for its embedding)."""

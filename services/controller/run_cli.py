@@ -75,7 +75,8 @@ def _episodes(session, args: argparse.Namespace, language: bool, say) -> list[An
     results = []
     with RobotClient(session) as robot:
         for seed in range(args.first_seed, args.first_seed + args.seeds):
-            robot.reset(args.task, args.condition, seed)
+            # an episode that ended in fault (its outcome says so) must not stop the others
+            robot.reset(args.task, args.condition, seed, clear_fault=True)
             if language:
                 robot.set_instruction(text)
             result = robot.wait(robot.start("autonomous"), args.timeout)
