@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import threading
+import time
 from dataclasses import dataclass, field
 
 from bivla import keys
@@ -23,6 +24,8 @@ from bivla.messages import (
     RobotMode,
     RobotStatus,
 )
+
+FAULT_RETRIES = 5
 
 
 class RobotRefused(BivlaError):
@@ -108,12 +111,16 @@ class RobotClient:
         """Load a scene; with ``clear_fault``, release a latched fault first if there is one
         (an evaluation continues after an episode that ended in fault)."""
         request = ControlRequest(task=task, condition=condition, seed=seed)
-        try:
-            return self.control(ControlAction.RESET, request)
-        except RobotRefused as exc:
-            if not (clear_fault and exc.code == "fault"):
-                raise
-        self.control(ControlAction.CLEAR_FAULT)
+        for _ in range(FAULT_RETRIES):
+            try:
+                return self.control(ControlAction.RESET, request)
+            except RobotRefused as exc:
+                if not (clear_fault and exc.code == "fault"):
+                    raise
+            # A limit can trip again right after the release while the arm still moves fast.
+            with contextlib.suppress(RobotRefused):
+                self.control(ControlAction.CLEAR_FAULT)
+            time.sleep(0.5)
         return self.control(ControlAction.RESET, request)
 
     def set_instruction(self, text: str) -> RobotStatus:

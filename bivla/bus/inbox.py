@@ -57,10 +57,9 @@ class Inbox(Generic[T]):
     def push(self, item: T) -> bool:
         """Add an item; ``False`` when it (REJECT_NEW) or the oldest (DROP_OLDEST) was dropped."""
         with self._ready:
-            self.stats.received += 1
             if self._closed:
-                self.stats.dropped += 1
-                return False
+                return False  # arrived while shutting down: not received, not a drop
+            self.stats.received += 1
             kept = True
             if len(self._items) >= self.capacity:
                 self.stats.dropped += 1

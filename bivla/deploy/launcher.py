@@ -138,7 +138,7 @@ class Launcher:
         while not stop.wait(0.2):
             self._check_deaths()
 
-    def down(self, grace: float = 5.0) -> None:
+    def down(self, grace: float = 4.0) -> None:
         """Stop every process, newest first: SIGINT, then SIGKILL after ``grace`` s."""
         for running in reversed(list(self.running.values())):
             if running.process.poll() is None:

@@ -28,6 +28,7 @@ def test_close_wakes_a_waiting_worker_and_drains() -> None:
     inbox.push(1)
     inbox.close()
     assert inbox.push(2) is False
+    assert inbox.stats.dropped == 0 and inbox.stats.received == 1  # refused, not dropped
     assert inbox.pop(5) == 1
     assert inbox.pop(5) is None
 
