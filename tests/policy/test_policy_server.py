@@ -88,6 +88,10 @@ def test_replicas_answer_refuse_bad_observations_and_survive_each_other(
             assert all(r.err is not None for r in replies), "garbage must get an error reply"
             replicas[0].send_signal(signal.SIGKILL)
             replicas[0].wait()
+            # failover once the network has noticed: the dead replica's token is gone
+            deadline = time.monotonic() + 30
+            while "bivla/alive/policy/a" in _tokens(session) and time.monotonic() < deadline:
+                time.sleep(0.1)
             for _ in range(3):  # the survivor answers
                 again = request(session, keys.POLICY_CHUNK, good, ActionChunk, timeout=10)
                 assert again.actions.shape == (5, 15)
