@@ -35,6 +35,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--seconds", type=float, default=60.0, help="measured run time, s")
     parser.add_argument("--port", type=int, default=27700, help="loopback port of the router")
     parser.add_argument("--json", action="store_true", help="print JSON only (no progress)")
+    parser.add_argument(
+        "--loop-cpu",
+        type=int,
+        help="pin the robot's 1 kHz loop to this CPU (BIVLA_ROBOT_LOOP_CPU) and keep this "
+        "process, its router and the policy off it; default: no pinning",
+    )
     parser.set_defaults(func=run)
 
 
@@ -137,6 +143,9 @@ def run(args: argparse.Namespace) -> int:
 
     endpoint = f"tcp/127.0.0.1:{args.port}"
     env = {**os.environ, "BIVLA_ZENOH_CONNECT": endpoint, "BIVLA_ZENOH_MODE": "client"}
+    if args.loop_cpu is not None:
+        _keep_off(args.loop_cpu)
+        env["BIVLA_ROBOT_LOOP_CPU"] = str(args.loop_cpu)
     tmp = Path(tempfile.mkdtemp(prefix="bivla-bench-"))
     say("recording a scripted demonstration for the replay policy ...")
     scripted_demonstration("two-target", "up", 0).save(tmp / "demo.npz")
@@ -175,6 +184,7 @@ def run(args: argparse.Namespace) -> int:
         "chunk_round_trip_ms": stats["chunk_round_trip_ms"],
         "watchdog_holds": stats["watchdog_holds"],
         "episodes": outcomes,
+        "loop_cpu": args.loop_cpu,
         "targets": {
             "lateness_p99_us": 100,
             "late_share": 0.005,
@@ -184,6 +194,14 @@ def run(args: argparse.Namespace) -> int:
     }
     print(json.dumps(result, indent=2))
     return 0
+
+
+def _keep_off(cpu: int) -> None:
+    """Keep this process (and so the router in it and every child it starts) off ``cpu``."""
+    others = os.sched_getaffinity(0) - {cpu}
+    if cpu not in os.sched_getaffinity(0) or not others:
+        raise SystemExit(f"bivla bench robot: --loop-cpu {cpu} needs CPU {cpu} and another one")
+    os.sched_setaffinity(0, others)
 
 
 def _wait_tokens(session, services: tuple[str, ...], timeout: float = 120.0) -> None:

@@ -43,10 +43,10 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--spin-ms",
         type=float,
-        default=0.3,
+        default=1.0,
         metavar="MS",
-        help="realtime: busy-wait this long before each deadline (default 0.3; >= 1 never "
-        "sleeps, which on a busy VM avoids slow cache-cold ticks at the cost of a full core)",
+        help="realtime: busy-wait this long before each deadline (default 1 = never sleep: "
+        "the loop owns a core; e.g. 0.3 shares the core but ticks after a sleep run slower)",
     )
     p.add_argument(
         "--fifo",

@@ -2,8 +2,11 @@
 
 ``realtime``: tick ``k`` is due at ``t0 + k * period`` on the monotonic clock. The timer sleeps
 until ``spin_margin`` before the deadline (``time.sleep`` alone overshoots by up to ms), then
-busy-waits to the deadline. Deadlines never drift: a late tick starts at once and the next one is
-still due on the grid; after ``resync_after`` behind, the grid restarts from now (counted).
+busy-waits to the deadline. The default margin is the whole period, i.e. the loop never sleeps
+and owns a core, as a real-time loop should: on the 2-core VM a tick that follows a sleep costs
+about twice as much (cache-cold, the vCPU woken) and the late ticks come from those.
+Deadlines never drift: a late tick starts at once and the next one is still due on the grid;
+after ``resync_after`` behind, the grid restarts from now (counted).
 ``lockstep``: no waiting at all (as fast as the CPU allows); lateness is then not meaningful.
 
 Lateness of a tick = start time - deadline, s. A *miss* is a tick later than ``miss_threshold``.
@@ -15,11 +18,16 @@ import os
 import time
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 
 from services.controller.errors import LoopError
+
+DEFAULT_SPIN_MARGIN: Final = 0.001
+"""Busy-wait before each deadline, s: one full period (never sleep). Measured with
+``bivla teleop --bench-loop 30 --clock realtime``: 0.3 ms margin -> p99 lateness 827 us, 1.4 % of
+ticks late, work 356 us/tick; full period -> p99 1.9 us, 0.04 % late, work 182 us/tick."""
 
 
 class ClockMode(StrEnum):
@@ -64,6 +72,32 @@ def set_fifo_priority(priority: int) -> None:
         raise LoopError(f"cannot switch to SCHED_FIFO {priority}: {exc}") from exc
 
 
+def set_thread_niceness(nice: int) -> None:
+    """Give the calling thread (on Linux, niceness is per thread) the niceness ``nice``
+    (-20..19). A CFS weight, not a real-time class: a spinning loop at -10 wins the core from
+    ordinary processes without the ``SCHED_FIFO`` throttling stalls (50 ms per second at the
+    kernel's default ``sched_rt_runtime_us``). Negative values need root or ``CAP_SYS_NICE``.
+    Raises :class:`LoopError`."""
+    if not -20 <= nice <= 19:
+        raise LoopError(f"niceness must be -20..19, got {nice}")
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, nice)
+    except (PermissionError, OSError) as exc:
+        raise LoopError(f"cannot set the loop thread's niceness to {nice}: {exc}") from exc
+
+
+def pin_thread(cpus: set[int]) -> None:
+    """Run the calling thread only on ``cpus`` (Linux affinity is per thread). Raises
+    :class:`LoopError` naming the CPUs this machine has."""
+    try:
+        os.sched_setaffinity(0, cpus)
+    except (OSError, ValueError) as exc:
+        have = sorted(os.sched_getaffinity(0))
+        raise LoopError(
+            f"cannot pin to CPUs {sorted(cpus)} (this process may use {have}): {exc}"
+        ) from exc
+
+
 def _longest_run(mask: np.ndarray) -> int:
     if not mask.any():
         return 0
@@ -79,7 +113,7 @@ class LoopTimer:
         mode: ``realtime`` or ``lockstep``.
         period: tick period, s (1 ms for 1 kHz).
         capacity: ticks of history kept for the statistics (older ones are dropped).
-        spin_margin: busy-wait this long before each deadline, s.
+        spin_margin: busy-wait this long before each deadline, s (>= ``period``: never sleep).
         miss_threshold: lateness that counts as a miss, s.
         resync_after: restart the deadline grid when this far behind, s.
     """
@@ -89,7 +123,7 @@ class LoopTimer:
         mode: ClockMode | str = ClockMode.REALTIME,
         period: float = 0.001,
         capacity: int = 600_000,
-        spin_margin: float = 0.0003,
+        spin_margin: float = DEFAULT_SPIN_MARGIN,
         miss_threshold: float = 0.0005,
         resync_after: float = 0.05,
     ) -> None:

@@ -6,6 +6,7 @@ Run as ``python -m services.controller`` or ``bivla robot``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import sys
 from collections.abc import Sequence
@@ -16,6 +17,7 @@ from bivla.cli.bus_args import bus_settings_from
 from bivla.lifecycle import shutdown_on_signals
 from bivla.messages import ControlRequest
 from bivla.settings import load_settings
+from services.controller.offload import StreamerProcess, child_bus_env
 from services.controller.robot import Robot
 from services.controller.robot_cli import add_arguments
 from services.controller.robot_settings import RobotSettings
@@ -39,10 +41,26 @@ def serve(args: argparse.Namespace) -> int:
     # Another thread holding the GIL delays the 1 kHz thread by up to the switch interval
     # (5 ms by default); 0.1 ms keeps that under the tick budget.
     sys.setswitchinterval(SWITCH_INTERVAL_S)
-    with shutdown_on_signals() as stop, open_session(bus) as session:
+    with (
+        shutdown_on_signals() as stop,
+        open_session(bus) as session,
+        contextlib.ExitStack() as stack,
+    ):
         outbox = Outbox(session, settings.robot)
         policy = PolicyLink(session, settings.policy_timeout_s)
-        robot = Robot(settings, outbox, policy)
+        outputs, frames, streamer = outbox, None, None
+        if settings.clock == "realtime":
+            # publishing and rendering in a second process: they never hold the loop's GIL
+            streamer = stack.enter_context(
+                StreamerProcess(
+                    settings.robot,
+                    settings.frame_settings(),
+                    child_bus_env(bus),
+                    avoid_cpu=settings.loop_cpu,
+                )
+            )
+            outputs, frames = streamer.outputs(outbox.event), streamer.frame_source
+        robot = Robot(settings, outputs, policy, frames)
         handler = ControlHandler(
             session, robot.submit, robot.status_snapshot, settings.language_timeout_s
         )
@@ -54,17 +72,31 @@ def serve(args: argparse.Namespace) -> int:
                 Presence(session, "robot", settings.robot) as presence,
             ):
                 log.info("robot %s up (%s clock)", settings.robot, settings.clock)
-                robot.run(stop, progress=presence.beat)
+                robot.run(stop, progress=_heartbeat(presence, streamer))
         finally:
             robot.close()
             policy.close()
             outbox.close()
             if args.stats_out is not None:
-                write_json(args.stats_out, run_stats(
-                    robot.timer.stats(), outbox.published, outbox.dropped,
-                    policy.round_trips_ms, policy.failures, robot.watchdog_holds,
-                    robot.episodes_run))
+                write_json(args.stats_out, _stats(robot, outbox, policy, streamer))
     return 0
+
+
+def _heartbeat(presence: Presence, streamer: StreamerProcess | None):
+    def beat() -> None:
+        presence.beat()
+        if streamer is not None:
+            streamer.check()
+
+    return beat
+
+
+def _stats(robot: Robot, outbox: Outbox, policy: PolicyLink, streamer: StreamerProcess | None):
+    published, dropped = outbox.published, outbox.dropped
+    if streamer is not None:
+        published, dropped = published + streamer.published, dropped + streamer.lost
+    return run_stats(robot.timer.stats(), published, dropped, policy.round_trips_ms,
+                     policy.failures, robot.watchdog_holds, robot.episodes_run)  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -132,7 +132,7 @@ def teleop(
     return 0 if all(s["success_rate"] >= SUCCESS_TARGET for s in summaries) else 1
 
 
-def bench(seconds: float, clock: str, as_json: bool, spin_margin: float = 0.0003) -> int:
+def bench(seconds: float, clock: str, as_json: bool, spin_margin: float = 0.001) -> int:
     """Continuous teleoperation for ``seconds``; print the loop figures."""
     load_before = os.getloadavg()[0]
     stats, fault = bench_loop(seconds, clock, spin_margin=spin_margin)

@@ -14,7 +14,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -26,7 +26,6 @@ from bivla.messages import (
     Event,
     EventKind,
     Frame,
-    FrameEncoding,
     JointSample,
     Observation,
     Outcome,
@@ -41,9 +40,10 @@ from services.controller.episode import (
     Progress,
     TeleopEpisode,
 )
+from services.controller.errors import LoopError
 from services.controller.executor import ChunkExecutor
 from services.controller.frames import FrameSettings, FrameSource
-from services.controller.looptimer import ClockMode, LoopTimer
+from services.controller.looptimer import ClockMode, LoopTimer, pin_thread, set_thread_niceness
 from services.controller.modes import Mode
 from services.controller.robot_settings import RobotSettings
 from services.controller.scene import Scene, load_scene
@@ -57,6 +57,19 @@ class Outputs(Protocol):
     def joints(self, sample: JointSample) -> None: ...
     def frame(self, frame: Frame) -> None: ...
     def event(self, event: Event) -> None: ...
+
+
+class FrameSourceLike(Protocol):
+    """What the robot needs of a frame source (:class:`FrameSource`, or the streamer's
+    :class:`~services.controller.offload.SharedFrameSource`)."""
+
+    def capture(self, episode: str | None) -> None: ...
+    def latest(self) -> dict[str, Frame]: ...
+    def close(self) -> None: ...
+
+
+FrameFactory = Callable[[Any, str, FrameSettings], FrameSourceLike]
+"""(workcell, task name, frame settings) -> the frame source of a new scene."""
 
 
 class PolicyLink(Protocol):
@@ -73,13 +86,22 @@ class Robot:
     and :meth:`status_snapshot` belong to the loop thread."""
 
     def __init__(
-        self, settings: RobotSettings, outputs: Outputs, policy: PolicyLink | None = None
+        self,
+        settings: RobotSettings,
+        outputs: Outputs,
+        policy: PolicyLink | None = None,
+        frames: FrameFactory | None = None,
     ) -> None:
+        """``frames`` builds each scene's frame source (default: render in this process, on
+        the loop thread in lockstep and on a render thread in realtime)."""
         self.settings = settings
+        self._frames_factory = frames
         self.outputs = outputs
         self.policy = policy
         self.commands = CommandQueue()
-        self.timer = LoopTimer(ClockMode.REALTIME, capacity=120_000)
+        self.timer = LoopTimer(
+            ClockMode.REALTIME, capacity=120_000, spin_margin=settings.spin_margin()
+        )
         self.executor = ChunkExecutor(settings.executor())
         self.seq = 0
         self.episode: Episode | None = None
@@ -115,6 +137,7 @@ class Robot:
         """Tick until ``stop`` is set (or ``max_ticks`` ticks ran); ``progress`` is called
         every 100 ticks (the service's heartbeat)."""
         timer, ticks = self.timer, 0
+        self._tune_loop_thread()
         timer.start()
         while not stop.is_set() and (max_ticks is None or ticks < max_ticks):
             lockstep = self.settings.clock == "lockstep" and self.episode is not None
@@ -126,6 +149,17 @@ class Robot:
             ticks += 1
             if progress is not None and ticks % 100 == 0:
                 progress()
+
+    def _tune_loop_thread(self) -> None:
+        """Niceness and CPU pinning of the calling (loop) thread, as the settings ask."""
+        s = self.settings
+        try:
+            if s.loop_nice:
+                set_thread_niceness(s.loop_nice)
+            if s.loop_cpu is not None:
+                pin_thread({s.loop_cpu})
+        except LoopError as exc:
+            log.warning("%s; the loop runs without it", exc)
 
     def tick(self) -> None:
         """One 1 kHz period: leader side, controller + physics, outputs, judge."""
@@ -406,16 +440,15 @@ class Robot:
         )
         return self._status
 
-    def _frame_source(self) -> FrameSource:
-        s = self.settings
-        frame_settings = FrameSettings(
-            s.camera_width, s.camera_height, FrameEncoding(s.camera_encoding), s.jpeg_quality
-        )
+    def _frame_source(self) -> FrameSourceLike:
+        scene, settings = self.scene, self.settings.frame_settings()
+        if self._frames_factory is not None:
+            return self._frames_factory(scene.workcell, scene.info.task, settings)
         return FrameSource(
-            self.scene.workcell,
-            frame_settings,
+            scene.workcell,
+            settings,
             self.outputs.frame,
-            asynchronous=s.clock == "realtime",
+            asynchronous=self.settings.clock == "realtime",
         )
 
     def close(self) -> None:

@@ -18,8 +18,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", help="scene loaded at start (default two-target)")
     parser.add_argument("--condition", help="condition of that scene (default up)")
     parser.add_argument("--seed", type=int, help="seed of that scene (default 0)")
-    parser.add_argument("--stats-out", type=Path, metavar="JSON",
-                        help="at exit, write loop timing, publishing and chunk figures here")
+    parser.add_argument(
+        "--stats-out",
+        type=Path,
+        metavar="JSON",
+        help="at exit, write loop timing, publishing and chunk figures here",
+    )
     add_bus_arguments(parser)
 
 

@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Final, Literal
 
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from bivla import keys
+from bivla.messages import FrameEncoding
 from services.controller.executor import ExecutorConfig
+from services.controller.frames import FrameSettings
+
+LOCKSTEP_IDLE_SPIN: Final = 0.0003
+"""Busy-wait before each idle tick of a ``lockstep`` robot, s (it sleeps the rest)."""
 
 
 class RobotSettings(BaseSettings):
@@ -28,6 +33,15 @@ class RobotSettings(BaseSettings):
         policy_timeout_s: wall time a lockstep episode waits for a chunk before the watchdog
             holds the follower, s.
         language_timeout_s: wall time to wait for an embedding from the language service, s.
+        spin_ms: realtime clock: busy-wait this long before each 1 kHz deadline, ms (1 = never
+            sleep, the loop owns a core; lower shares the core at the cost of late ticks). The
+            ``lockstep`` clock paces its idle time with a 0.3 ms spin, since idle timing does not
+            change an outcome there.
+        loop_nice: niceness of the 1 kHz loop thread (-20..19; 0 leaves it). Negative values
+            need root or ``CAP_SYS_NICE``; when refused the robot logs it and runs at 0.
+        loop_cpu: pin the 1 kHz loop thread to this CPU and keep the robot's streamer process
+            off it (``None``: no pinning). With a spinning loop, a CPU of its own is what keeps
+            other processes from preempting ticks.
     """
 
     model_config = SettingsConfigDict(env_prefix="BIVLA_ROBOT_", extra="forbid")
@@ -48,11 +62,26 @@ class RobotSettings(BaseSettings):
     ensemble_m: float = Field(0.01, ge=0)
     policy_timeout_s: float = Field(2.0, gt=0)
     language_timeout_s: float = Field(2.0, gt=0)
+    spin_ms: float = Field(1.0, ge=0, le=1.0)
+    loop_nice: int = Field(0, ge=-20, le=19)
+    loop_cpu: int | None = Field(None, ge=0)
+
+    def spin_margin(self) -> float:
+        """The loop timer's busy-wait before each deadline, s."""
+        return self.spin_ms * 1e-3 if self.clock == "realtime" else LOCKSTEP_IDLE_SPIN
 
     @field_validator("robot")
     @classmethod
     def _robot(cls, value: str) -> str:
         return keys.segment(value, "robot")
+
+    def frame_settings(self) -> FrameSettings:
+        return FrameSettings(
+            self.camera_width,
+            self.camera_height,
+            FrameEncoding(self.camera_encoding),
+            self.jpeg_quality,
+        )
 
     def executor(self) -> ExecutorConfig:
         return ExecutorConfig(

@@ -14,7 +14,7 @@ from typing import Any, Final
 from services.controller.config import ControllerConfig
 from services.controller.controller import BilateralController
 from services.controller.loop import BilateralLoop
-from services.controller.looptimer import ClockMode, LoopStats, LoopTimer
+from services.controller.looptimer import DEFAULT_SPIN_MARGIN, ClockMode, LoopStats, LoopTimer
 from services.controller.modes import Mode
 from services.controller.operator import HandConfig, ScriptedOperator
 from services.controller.plant import WorkcellPair
@@ -167,7 +167,7 @@ def bench_loop(
     task_name: str = "two-target",
     condition: str = "up",
     seed: int = 0,
-    spin_margin: float = 0.0003,
+    spin_margin: float = DEFAULT_SPIN_MARGIN,
 ) -> tuple[LoopStats, str | None]:
     """Run continuous scripted teleoperation for ``seconds`` of control time.
 

@@ -129,6 +129,8 @@ class Workcell:
             _id(model, mujoco.mjtObj.mjOBJ_GEOM, FOLLOWER_PREFIX + "pad_right"),
         )
         self._support = self._support_geoms()
+        self._geom_ids: dict[str, int] = {}
+        self._addresses: dict[str, tuple[int, int]] = {}
         mujoco.mj_forward(model, self.data)
 
     @classmethod
@@ -175,8 +177,7 @@ class Workcell:
 
     def ball(self, name: str = "ball") -> BallPose:
         """Pose and velocity of the ball ``name``."""
-        joint = self.model.joint(name)
-        qadr, dadr = int(joint.qposadr[0]), int(joint.dofadr[0])
+        qadr, dadr = self._ball_address(name)
         qpos, qvel = self.data.qpos, self.data.qvel
         return BallPose(
             qpos[qadr : qadr + 3].copy(),
@@ -202,14 +203,23 @@ class Workcell:
                 names.add(self.model.geom(other).name)
         return names
 
+    def _ball_address(self, name: str) -> tuple[int, int]:
+        """(qpos address, dof address) of ball ``name``'s free joint (looked up once)."""
+        address = self._addresses.get(name)
+        if address is None:
+            joint = self.model.joint(name)
+            address = self._addresses[name] = (int(joint.qposadr[0]), int(joint.dofadr[0]))
+        return address
+
     def sim_state(self, ball: str = "ball") -> SimState:
-        """The judge's input for ``ball`` now."""
-        gid = _id(self.model, mujoco.mjtObj.mjOBJ_GEOM, ball)
-        others: set[int] = set()
-        for contact in self.data.contact[: self.data.ncon]:
-            g1, g2 = int(contact.geom1), int(contact.geom2)
-            if gid in (g1, g2):
-                others.add(g2 if g1 == gid else g1)
+        """The judge's input for ``ball`` now (called every 10 ms on the 1 kHz thread: ids are
+        looked up once and the contacts are read as arrays)."""
+        gid = self._geom_ids.get(ball)
+        if gid is None:
+            gid = self._geom_ids[ball] = _id(self.model, mujoco.mjtObj.mjOBJ_GEOM, ball)
+        contact = self.data.contact
+        g1, g2 = contact.geom1, contact.geom2
+        others = set(g2[g1 == gid].tolist()) | set(g1[g2 == gid].tolist())
         pose = self.ball(ball)
         return SimState(
             self.time,

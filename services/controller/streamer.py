@@ -1,0 +1,103 @@
+"""Entry point of the robot's streamer process (started by the robot in ``realtime``):
+shared block -> session -> publishers -> poll until the robot closes the block or dies.
+
+Run by :class:`services.controller.offload.StreamerProcess`, not by hand:
+``python -m services.controller.streamer --shm NAME --robot omx0 ...``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import logging
+import os
+import signal
+import threading
+import time
+from collections.abc import Sequence
+from multiprocessing import resource_tracker, shared_memory
+
+import zenoh
+
+from bivla import keys
+from bivla.bus import BusSettings, open_session
+from bivla.codec import encode
+from bivla.keys import CAMERAS
+from bivla.messages import FrameEncoding
+from bivla.settings import load_settings
+from services.controller.frames import FrameSettings
+from services.controller.shared_state import Layout, SharedState, _Header
+from services.controller.streaming import MujocoSceneRenderer, Streamer
+
+log = logging.getLogger("bivla.robot.streamer")
+IDLE_SLEEP_S = 0.0005
+_PR_SET_PDEATHSIG = 1
+
+
+def _stop_event() -> threading.Event:
+    """Set on SIGTERM or when the robot dies. SIGINT (Ctrl-C reaches the whole process group)
+    is ignored: the robot closes the block once its loop has stopped, so its last samples are
+    still published."""
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, lambda signum, frame: stop.set())
+    ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    return stop
+
+
+def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m services.controller.streamer")
+    p.add_argument("--shm", required=True)
+    p.add_argument("--robot", required=True)
+    p.add_argument("--width", type=int, required=True)
+    p.add_argument("--height", type=int, required=True)
+    p.add_argument("--encoding", choices=[e.value for e in FrameEncoding], required=True)
+    p.add_argument("--quality", type=int, default=90)
+    p.add_argument("--capacity", type=int, required=True)
+    p.add_argument("--frame-bytes", type=int, required=True)
+    p.add_argument("--avoid-cpu", type=int, help="stay off this CPU (the robot loop's)")
+    return p.parse_args(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parse(argv)
+    logging.basicConfig(level="INFO", format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    settings = FrameSettings(args.width, args.height, FrameEncoding(args.encoding), args.quality)
+    shm = shared_memory.SharedMemory(name=args.shm)
+    # The robot owns (and unlinks) the block; this process must not.
+    resource_tracker.unregister(shm._name, "shared_memory")  # type: ignore[attr-defined]
+    state = SharedState(shm.buf, Layout(args.capacity, args.frame_bytes, len(CAMERAS)), False)
+    parent, stop = os.getppid(), _stop_event()
+    if args.avoid_cpu is not None and len(os.sched_getaffinity(0) - {args.avoid_cpu}) > 0:
+        os.sched_setaffinity(0, os.sched_getaffinity(0) - {args.avoid_cpu})
+    block = zenoh.CongestionControl.BLOCK
+    try:
+        with open_session(load_settings(BusSettings)) as session:
+            joints = session.declare_publisher(
+                keys.joints(args.robot), congestion_control=block, express=True
+            )
+            cameras = {name: session.declare_publisher(keys.camera(name, args.robot),
+                                                       congestion_control=block)
+                       for name in CAMERAS}  # fmt: skip
+            streamer = Streamer(
+                state, settings,
+                lambda s: joints.put(encode(s)),
+                lambda f: cameras[f.camera].put(encode(f)),
+                lambda task: MujocoSceneRenderer(task, args.height, args.width),
+            )  # fmt: skip
+            state.set_word(_Header.READY, 1)
+            try:
+                while not (stop.is_set() or state.closed or os.getppid() != parent):
+                    if not streamer.step():
+                        time.sleep(IDLE_SLEEP_S)
+                streamer.step()  # what the loop wrote before closing
+            finally:
+                streamer.close()
+    finally:
+        state.release()
+        shm.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,81 @@
+"""The robot service in ``realtime`` over a real loopback network: the loop process publishes
+through its streamer process (joints via the shared ring, frames rendered there)."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_robot_service import Watch, _env, start, stop, wait_for_token
+
+from bivla.bus import BusSettings, open_session
+
+pytestmark = [pytest.mark.network, pytest.mark.slow]
+
+
+def streamers(pid: int) -> list[int]:
+    """Child processes of ``pid`` running the streamer (the other child is multiprocessing's
+    resource tracker, which unlinks the shared block should the robot crash)."""
+    path = Path(f"/proc/{pid}/task/{pid}/children")
+    kids = [int(p) for p in path.read_text().split()] if path.exists() else []
+    return [k for k in kids if b"services.controller.streamer" in _cmdline(k)]
+
+
+def python_blocks() -> set[str]:
+    """Names of ``multiprocessing.shared_memory`` blocks (zenoh keeps files of its own there)."""
+    return {name for name in os.listdir("/dev/shm") if name.startswith("psm_")}
+
+
+def _cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""
+
+
+def test_realtime_robot_streams_every_sample_and_frames_then_exits_clean(router_endpoint) -> None:
+    shm_before = python_blocks()
+    robot = start(["robot", "--clock", "realtime"], _env(router_endpoint))
+    try:
+        with open_session(BusSettings(connect=[router_endpoint])) as session:
+            wait_for_token(session, "robot")
+            streamer = streamers(robot.pid)
+            assert len(streamer) == 1, "the realtime robot runs one streamer process"
+            watch = Watch(session)
+            time.sleep(3.0)
+            watch.close()
+    finally:
+        took = stop(robot)
+    assert robot.returncode == 0, robot.stderr.read()
+    assert took < 2.0, f"robot took {took:.2f} s to exit after SIGINT"
+    seq = np.array([s.seq for s in watch.samples])
+    assert len(seq) > 2500, f"{len(seq)} joint samples in 3 s of a 1 kHz robot"
+    assert np.array_equal(np.diff(np.sort(seq)), np.ones(len(seq) - 1)), "seq gaps"
+    assert watch.joint_stats.dropped == 0
+    for camera, frames in watch.frames.items():
+        # 100 Hz of sim time = wall time here; a loaded CI machine may skip a few renders
+        assert len(frames) > 150, f"{len(frames)} {camera} frames in 3 s"
+        assert frames[0].width == 224 and frames[0].height == 126
+    assert not Path(f"/proc/{streamer[0]}").exists(), "the streamer outlived the robot"
+    assert python_blocks() <= shm_before, "the shared block was not unlinked"
+
+
+def test_the_robot_stops_with_a_reason_when_its_streamer_dies(router_endpoint) -> None:
+    import signal
+
+    shm_before = python_blocks()
+    robot = start(["robot", "--clock", "realtime"], _env(router_endpoint))
+    try:
+        with open_session(BusSettings(connect=[router_endpoint])) as session:
+            wait_for_token(session, "robot")
+        (streamer,) = streamers(robot.pid)
+        os.kill(streamer, signal.SIGKILL)
+        robot.wait(5.0)
+    finally:
+        stop(robot)
+    assert robot.returncode != 0
+    assert "streamer process exited with code -9" in robot.stderr.read()
+    assert python_blocks() <= shm_before

@@ -1,0 +1,133 @@
+"""The streamer's logic: records -> joint samples, snapshots -> frames (fake renderer, lists)."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+import pytest
+
+from bivla.codec import decode, encode
+from bivla.messages import Frame, FrameEncoding, JointSample, RobotMode
+from services.controller.frames import FrameSettings
+from services.controller.offload import EpisodeSlots, SharedFrameSource, StreamedOutputs
+from services.controller.shared_state import Layout, SharedState
+from services.controller.streaming import Streamer
+
+SETTINGS = FrameSettings(32, 24, FrameEncoding.RAW)
+
+
+class FakeRenderer:
+    """Paints each camera with the first qpos value (so a frame says which state it shows)."""
+
+    made: ClassVar[list[str]] = []
+
+    def __init__(self, task: str) -> None:
+        FakeRenderer.made.append(task)
+
+    def render(self, qpos: np.ndarray) -> dict[str, np.ndarray]:
+        image = np.full((24, 32, 3), int(qpos[0]) % 256, np.uint8)
+        return {"overhead": image, "gripper": image}
+
+    def close(self) -> None:
+        pass
+
+
+class FakeData:
+    def __init__(self) -> None:
+        self.qpos = np.zeros(9)
+        self.time = 0.0
+
+
+class FakeWorkcell:
+    def __init__(self) -> None:
+        self.data = FakeData()
+
+
+@pytest.fixture
+def setup():
+    layout = Layout(64, 32 * 24 * 3 + 64, 2)
+    state = SharedState(bytearray(layout.size), layout, create=True)
+    slots = EpisodeSlots(state)
+    samples: list[JointSample] = []
+    frames: list[Frame] = []
+    FakeRenderer.made = []
+    streamer = Streamer(state, SETTINGS, samples.append, frames.append, FakeRenderer)
+    return state, slots, streamer, samples, frames
+
+
+def sample(seq: int, episode: str | None) -> JointSample:
+    rng = np.random.default_rng(seq)
+    return JointSample(time=seq * 1e-3, seq=seq, mode=RobotMode.TELEOP,
+                       leader=rng.normal(size=(3, 5)), follower=rng.normal(size=(3, 5)),
+                       episode=episode, wall_time=1e9 + seq)  # fmt: skip
+
+
+def test_every_sample_comes_out_equal_and_in_order(setup) -> None:
+    state, slots, streamer, samples, _ = setup
+    out = StreamedOutputs(state, slots, event=lambda e: None)
+    sent = [sample(i, None if i < 3 else "ep-1") for i in range(10)]
+    for s in sent:
+        out.joints(s)
+    assert streamer.step()
+    assert samples == sent
+    assert not streamer.step()  # nothing new
+
+
+def test_a_snapshot_is_rendered_published_and_read_back(setup) -> None:
+    state, slots, streamer, _, frames = setup
+    workcell = FakeWorkcell()
+    source = SharedFrameSource(state, slots, workcell, SETTINGS)
+    state.set_task("two-target")
+    assert source.latest() == {}
+    workcell.data.qpos[0], workcell.data.time = 7.0, 0.01
+    source.capture("ep-2")
+    streamer.step()
+    assert FakeRenderer.made == ["two-target"]
+    assert sorted(f.camera for f in frames) == ["gripper", "overhead"]
+    assert all(f.episode == "ep-2" and f.time == 0.01 for f in frames)
+    latest = source.latest()
+    assert set(latest) == {"overhead", "gripper"}
+    image = np.frombuffer(latest["overhead"].data, np.uint8)
+    assert (image == 7).all()
+    # the published frame survives the codec
+    assert decode(encode(frames[0])) == frames[0]
+
+
+def test_a_new_scene_rebuilds_the_renderer_and_hides_old_frames(setup) -> None:
+    state, slots, streamer, _, _ = setup
+    workcell = FakeWorkcell()
+    first = SharedFrameSource(state, slots, workcell, SETTINGS)
+    state.set_task("two-target")
+    first.capture(None)
+    streamer.step()
+    state.set_task("three-ball")
+    second = SharedFrameSource(state, slots, workcell, SETTINGS)
+    assert second.latest() == {}  # the first scene's frames are still in the slots
+    second.capture(None)
+    streamer.step()
+    assert FakeRenderer.made == ["two-target", "three-ball"]
+    assert {f.seq for f in second.latest().values()} == {1}
+
+
+def test_the_streamers_render_equals_the_loops_own_render() -> None:
+    """The streamer recompiles the task's model and draws from qpos alone: the images must be
+    those the robot would have drawn itself at that state (gripper camera moves with the arm)."""
+    from services.controller.streaming import MujocoSceneRenderer
+    from services.simulator.cameras import Cameras
+    from services.simulator.tasks import make_task
+    from services.simulator.workcell import Workcell
+
+    cell = Workcell.load("two-source")
+    make_task("two-source").reset(cell, "down", 3)
+    cell.follower.set_state(cell.follower.angles() + 0.2)
+    cell.step(50)
+    cell.forward()  # after mj_step the kinematics lag qpos by one step; the streamer's do not
+    renderer = MujocoSceneRenderer("two-source", 126, 224)
+    try:
+        with Cameras(cell, size=(126, 224)) as own:
+            theirs = renderer.render(cell.data.qpos.copy())
+            for name in ("overhead", "gripper"):
+                assert np.array_equal(theirs[name], own.render(name)), name
+    finally:
+        renderer.close()
