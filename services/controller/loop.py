@@ -8,11 +8,11 @@ hand torque there; a recorder samples the state). Nothing here imports zenoh.
 
 from __future__ import annotations
 
-import gc
 from collections.abc import Callable, Sequence
 from typing import Protocol
 
 from services.controller.controller import BilateralController
+from services.controller.loopthread import frozen_heap
 from services.controller.looptimer import ClockMode, LoopStats, LoopTimer
 from services.controller.plant import ArmPair
 
@@ -68,11 +68,7 @@ class BilateralLoop:
         reach (``gc.freeze``) for the run, so a full collection never stalls a tick for ms.
         """
         timer = self.timer
-        frozen = timer.mode is ClockMode.REALTIME
-        if frozen:
-            gc.collect()
-            gc.freeze()
-        try:
+        with frozen_heap(timer.mode is ClockMode.REALTIME):
             timer.start()
             for _ in range(ticks):
                 timer.wait()
@@ -80,7 +76,4 @@ class BilateralLoop:
                 timer.done()
                 if until is not None and until():
                     break
-        finally:
-            if frozen:
-                gc.unfreeze()
         return timer.stats(self.controller.config.dt)

@@ -72,32 +72,6 @@ def set_fifo_priority(priority: int) -> None:
         raise LoopError(f"cannot switch to SCHED_FIFO {priority}: {exc}") from exc
 
 
-def set_thread_niceness(nice: int) -> None:
-    """Give the calling thread (on Linux, niceness is per thread) the niceness ``nice``
-    (-20..19). A CFS weight, not a real-time class: a spinning loop at -10 wins the core from
-    ordinary processes without the ``SCHED_FIFO`` throttling stalls (50 ms per second at the
-    kernel's default ``sched_rt_runtime_us``). Negative values need root or ``CAP_SYS_NICE``.
-    Raises :class:`LoopError`."""
-    if not -20 <= nice <= 19:
-        raise LoopError(f"niceness must be -20..19, got {nice}")
-    try:
-        os.setpriority(os.PRIO_PROCESS, 0, nice)
-    except (PermissionError, OSError) as exc:
-        raise LoopError(f"cannot set the loop thread's niceness to {nice}: {exc}") from exc
-
-
-def pin_thread(cpus: set[int]) -> None:
-    """Run the calling thread only on ``cpus`` (Linux affinity is per thread). Raises
-    :class:`LoopError` naming the CPUs this machine has."""
-    try:
-        os.sched_setaffinity(0, cpus)
-    except (OSError, ValueError) as exc:
-        have = sorted(os.sched_getaffinity(0))
-        raise LoopError(
-            f"cannot pin to CPUs {sorted(cpus)} (this process may use {have}): {exc}"
-        ) from exc
-
-
 def _longest_run(mask: np.ndarray) -> int:
     if not mask.any():
         return 0

@@ -40,10 +40,10 @@ from services.controller.episode import (
     Progress,
     TeleopEpisode,
 )
-from services.controller.errors import LoopError
 from services.controller.executor import ChunkExecutor
 from services.controller.frames import FrameSettings, FrameSource
-from services.controller.looptimer import ClockMode, LoopTimer, pin_thread, set_thread_niceness
+from services.controller.loopthread import LoopThread, frozen_heap
+from services.controller.looptimer import ClockMode, LoopTimer
 from services.controller.modes import Mode
 from services.controller.robot_settings import RobotSettings
 from services.controller.scene import Scene, load_scene
@@ -136,30 +136,22 @@ class Robot:
     ) -> None:
         """Tick until ``stop`` is set (or ``max_ticks`` ticks ran); ``progress`` is called
         every 100 ticks (the service's heartbeat)."""
-        timer, ticks = self.timer, 0
-        self._tune_loop_thread()
-        timer.start()
-        while not stop.is_set() and (max_ticks is None or ticks < max_ticks):
-            lockstep = self.settings.clock == "lockstep" and self.episode is not None
-            timer.mode = ClockMode.LOCKSTEP if lockstep else ClockMode.REALTIME
-            timer.wait()
-            self.commands.drain(self.execute)
-            self.tick()
-            timer.done()
-            ticks += 1
-            if progress is not None and ticks % 100 == 0:
-                progress()
-
-    def _tune_loop_thread(self) -> None:
-        """Niceness and CPU pinning of the calling (loop) thread, as the settings ask."""
-        s = self.settings
-        try:
-            if s.loop_nice:
-                set_thread_niceness(s.loop_nice)
-            if s.loop_cpu is not None:
-                pin_thread({s.loop_cpu})
-        except LoopError as exc:
-            log.warning("%s; the loop runs without it", exc)
+        timer, ticks, s = self.timer, 0, self.settings
+        thread = LoopThread(s.loop_nice, s.loop_cpu)
+        with frozen_heap(s.clock == "realtime"):
+            timer.start()
+            while not stop.is_set() and (max_ticks is None or ticks < max_ticks):
+                lockstep = s.clock == "lockstep" and self.episode is not None
+                timer.mode = ClockMode.LOCKSTEP if lockstep else ClockMode.REALTIME
+                timer.wait()
+                self.commands.drain(self.execute)
+                self.tick()
+                timer.done()
+                ticks += 1
+                if progress is not None and ticks % 100 == 0:
+                    progress()
+                if ticks % 1000 == 0:
+                    thread.refresh()
 
     def tick(self) -> None:
         """One 1 kHz period: leader side, controller + physics, outputs, judge."""

@@ -36,23 +36,15 @@ class MujocoSceneRenderer:
     """The task's workcell, compiled again in this process, rendered at ``(height, width)``."""
 
     def __init__(self, task: str, height: int, width: int) -> None:
-        from services.simulator.cameras import Cameras  # before mujoco: it picks the GL backend
+        from services.simulator.cameras import Cameras
         from services.simulator.workcell import Workcell
 
-        import mujoco  # noqa: I001
-
-        self._mujoco = mujoco
         self.workcell = Workcell.load(task)
         self.cameras = Cameras(self.workcell, size=(height, width))
 
     def render(self, qpos: np.ndarray) -> dict[str, np.ndarray]:
-        data = self.workcell.data
-        data.qpos[:] = qpos
-        model = self.workcell.model
-        # positions only: bodies, the centre of mass the tracking cameras need, cameras, lights
-        self._mujoco.mj_kinematics(model, data)
-        self._mujoco.mj_comPos(model, data)
-        self._mujoco.mj_camlight(model, data)
+        self.workcell.data.qpos[:] = qpos
+        self.workcell.kinematics()
         return {name: self.cameras.render(name) for name in CAMERAS}
 
     def close(self) -> None:

@@ -163,6 +163,13 @@ class Workcell:
         """Recompute derived quantities after a kinematic change (``mj_forward``)."""
         mujoco.mj_forward(self.model, self.data)
 
+    def kinematics(self) -> None:
+        """Recompute positions only (bodies, centres of mass, cameras, lights) from ``qpos``:
+        what rendering needs, without contacts or dynamics."""
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+        mujoco.mj_camlight(self.model, self.data)
+
     def reset(self) -> None:
         """Back to the model's default state (time 0, arms at 0, balls at their defaults)."""
         mujoco.mj_resetData(self.model, self.data)
