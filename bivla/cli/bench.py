@@ -9,6 +9,7 @@ import argparse
 import importlib
 
 BENCH_MODULES: tuple[str, ...] = (
+    "bivla.deploy.memory",
     "services.controller.bench",
     "services.gateway.bench",
     "services.language.bench",
