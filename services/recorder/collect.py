@@ -8,7 +8,7 @@ themselves are written by a :class:`~services.recorder.recorder.Recorder` with
 the kept demonstrations, while the recorder service's dataset keeps every episode.
 
 Budgets of the paper: 3 Up + 3 Down per task (``per_condition=3``); for Mix, one per
-condition of both tasks (``tasks=("two_target", "two_source"), per_condition=1``).
+condition of both tasks (``tasks=("two-target", "two-source"), per_condition=1``).
 """
 
 from __future__ import annotations

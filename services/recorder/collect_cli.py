@@ -127,7 +127,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--task",
         action="append",
         required=True,
-        help="task name; repeat or comma-separate for Mix (two_target,two_source)",
+        help="task name; repeat or comma-separate for Mix (two-target,two-source)",
     )
     parser.add_argument(
         "--per-condition",
