@@ -37,6 +37,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "services.language.cli",
     "services.gateway.cli",
     "services.policy.cli",
+    "services.evaluation.eval_cli",
+    "services.evaluation.reproduce_cli",
 )
 
 

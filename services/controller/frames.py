@@ -94,7 +94,7 @@ class FrameSource:
         self._lock = threading.Condition()
         self._pending: Snapshot | None = None
         self._closed = False
-        self._seq = 0
+        self._seq = self._first = 0
         self._thread: threading.Thread | None = None
         self._cameras = None
         if asynchronous:
@@ -123,9 +123,14 @@ class FrameSource:
             self._lock.notify()
 
     def latest(self) -> dict[str, Frame]:
-        """The newest frame of each camera (empty before the first render)."""
+        """The newest frame of each camera since the last :meth:`forget` (empty before)."""
         with self._lock:
-            return dict(self._latest)
+            return {k: f for k, f in self._latest.items() if f.seq >= self._first}
+
+    def forget(self) -> None:
+        """The scene was reset: frames taken before now no longer show it."""
+        with self._lock:
+            self._first = self._seq
 
     def wait_for(self, seq: int, timeout: float) -> bool:
         """Block until the frames of snapshot ``seq`` (or newer) exist (async mode)."""

@@ -142,6 +142,10 @@ class SharedFrameSource:
         self._cache[name] = frame
         return frame
 
+    def forget(self) -> None:
+        """The scene was reset: frames taken before now no longer show it."""
+        self._first = self._seq
+
     def wait_for(self, seq: int, timeout: float) -> bool:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:

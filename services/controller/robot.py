@@ -65,6 +65,7 @@ class FrameSourceLike(Protocol):
 
     def capture(self, episode: str | None) -> None: ...
     def latest(self) -> dict[str, Frame]: ...
+    def forget(self) -> None: ...
     def close(self) -> None: ...
 
 
@@ -297,6 +298,7 @@ class Robot:
             self.frames = self._frame_source()
         else:
             self.scene = scene
+            self.frames.forget()  # the last frames show the previous scene
         self.instruction = None
         self._last_mode = None
         self._event(EventKind.RESET, detail={"task": task, "condition": condition, "seed": seed})

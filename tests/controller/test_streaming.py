@@ -131,3 +131,35 @@ def test_the_streamers_render_equals_the_loops_own_render() -> None:
                 assert np.array_equal(theirs[name], own.render(name)), name
     finally:
         renderer.close()
+
+
+def test_after_a_reset_the_previous_scenes_frames_are_not_shown(setup) -> None:
+    """A reset that keeps the workcell must not let the policy see the old scene."""
+    state, slots, streamer, _, _ = setup
+    source = SharedFrameSource(state, slots, FakeWorkcell(), SETTINGS)
+    state.set_task("two-target")
+    source.capture(None)
+    streamer.step()
+    assert len(source.latest()) == 2
+    source.forget()
+    assert source.latest() == {}
+    source.capture(None)
+    streamer.step()
+    assert {f.seq for f in source.latest().values()} == {1}
+
+
+def test_the_in_process_source_forgets_too() -> None:
+    from services.controller.frames import FrameSource
+    from services.simulator.workcell import Workcell
+
+    published: list[Frame] = []
+    source = FrameSource(Workcell.load("two-target"), SETTINGS, published.append, False)
+    try:
+        source.capture(None)
+        assert len(source.latest()) == 2
+        source.forget()
+        assert source.latest() == {}
+        source.capture(None)
+        assert {f.seq for f in source.latest().values()} == {1}
+    finally:
+        source.close()

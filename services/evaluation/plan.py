@@ -1,0 +1,180 @@
+"""What ``bivla reproduce`` runs: the paper's training configurations (its Table I) as data.
+
+Datasets: Two-Target and Two-Source with ``demos`` demonstrations per condition (paper: 3 Up +
+3 Down) and Mix, one per condition of both tasks (paper: 4 in all; with ``--quick`` the
+per-task datasets already hold exactly that, so Mix trains on them). Models:
+
+* Bi-ACT on each task's data (no language);
+* Bi-VLA with the offline encoder (MiniLM, bundled) on each task's data: our stand-in where
+  the paper's encoder weights are not on the machine (no paper row);
+* Bi-VLA (DistilBERT) on Two-Target and Bi-VLA (SigLIP) on each task, when their weights are
+  found the way the language service finds them (otherwise skipped, with the reason);
+* Bi-VLA Mix on the Mix data, with SigLIP when present, else MiniLM.
+
+Models trained on Two-Source are evaluated on Two-Source and Three-ball (unseen distractors);
+Mix on all three tasks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any, Final
+
+TWO_TARGET: Final = "two-target"
+TWO_SOURCE: Final = "two-source"
+THREE_BALL: Final = "three-ball"
+COLLECT_SEEDS: Final = {TWO_TARGET: 0, TWO_SOURCE: 0, "mix": 500}
+"""First collection seed of each dataset (slots add 1000 each: see services.recorder.collect)."""
+EVAL_SEED: Final = 10_000
+"""First evaluation seed: away from every demonstration's seed."""
+
+QUICK_MODEL: Final[dict[str, Any]] = dict(
+    image_size=(32, 18),
+    chunk_size=10,
+    dim_model=32,
+    n_heads=2,
+    dim_feedforward=64,
+    n_encoder_layers=1,
+    n_decoder_layers=1,
+    n_vae_encoder_layers=1,
+    latent_dim=8,
+    dropout=0.0,
+    pretrained=False,
+)
+"""The tiny model of ``--quick`` (as the policy tests' tiny config): seconds to train."""
+
+
+@dataclass(frozen=True)
+class DatasetPlan:
+    """Demonstrations to collect into ``datasets/<name>``: ``per_condition`` successful demos
+    of every condition of every task, from seed ``seed``."""
+
+    name: str
+    tasks: tuple[str, ...]
+    per_condition: int
+    seed: int
+
+
+@dataclass(frozen=True)
+class ModelPlan:
+    """A training configuration.
+
+    Attributes:
+        name: checkpoint folder ``checkpoints/<name>``. method: its row label in our tables.
+        paper_method: the paper's row it is compared with (``None``: the paper has none).
+        variant: ``bi-act`` or ``bi-vla``. encoder: text encoder (``None`` for bi-act).
+        datasets: the :class:`DatasetPlan` names it trains on. tasks: evaluated on.
+        scope: the paper's "training scope" words. note: said beside its results.
+    """
+
+    name: str
+    method: str
+    paper_method: str | None
+    variant: str
+    encoder: str | None
+    datasets: tuple[str, ...]
+    tasks: tuple[str, ...]
+    scope: str
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The knobs of a reproduction (stored in the manifest with every stage).
+
+    Attributes:
+        quick: the CI-sized version. demos: demonstrations per condition and task. trials:
+        evaluation trials per condition. steps, batch_size: training. time_limit: sim s per
+        trial (``None``: the task's 20 s). swap: also run the instruction swap on Two-Target.
+        workers: evaluation worker processes (0: in this process). model: PolicyConfig fields
+        that differ from the defaults (``QUICK_MODEL`` with ``--quick``). seed: training seed.
+    """
+
+    quick: bool = False
+    demos: int = 3
+    trials: int = 10
+    steps: int = 3000
+    batch_size: int = 8
+    time_limit: float | None = None
+    swap: bool = True
+    workers: int = 2
+    videos: int = 1
+    seed: int = 0
+    model: dict[str, Any] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        data = asdict(self)
+        data["model"] = {k: list(v) if isinstance(v, tuple) else v for k, v in self.model.items()}
+        return data
+
+
+def quick_settings(**changes: Any) -> Settings:
+    """``--quick``: 1 demo per condition, 2 trials per condition, tiny model, 3 s trials."""
+    values: dict[str, Any] = dict(
+        quick=True,
+        demos=1,
+        trials=2,
+        steps=30,
+        batch_size=4,
+        time_limit=3.0,
+        swap=False,
+        workers=0,
+        model=QUICK_MODEL,
+    )
+    values.update(changes)
+    return Settings(**values)
+
+
+def datasets(settings: Settings) -> list[DatasetPlan]:
+    """The datasets to collect."""
+    plans = [
+        DatasetPlan(t, (t,), settings.demos, COLLECT_SEEDS[t]) for t in (TWO_TARGET, TWO_SOURCE)
+    ]
+    if not settings.quick:
+        plans.append(DatasetPlan("mix", (TWO_TARGET, TWO_SOURCE), 1, COLLECT_SEEDS["mix"]))
+    return plans
+
+
+PER_TASK: Final = (TWO_TARGET, TWO_SOURCE)
+EVAL_TASKS: Final = {TWO_TARGET: (TWO_TARGET,), TWO_SOURCE: (TWO_SOURCE, THREE_BALL)}
+"""Where a model trained on one task's data is evaluated."""
+SCOPES: Final = {TWO_TARGET: "Two-Target", TWO_SOURCE: "Two-Source"}
+OURS: Final = "offline encoder, not in the paper"
+
+
+def _per_task(
+    method: str, paper: str | None, encoder: str | None, task: str, note: str = "",
+    scope: str | None = None,
+) -> ModelPlan:  # fmt: skip
+    variant = "bi-act" if encoder is None else "bi-vla"
+    name = f"{variant}-{encoder}-{task}" if encoder else f"{variant}-{task}"
+    return ModelPlan(name, method, paper, variant, encoder, (task,), EVAL_TASKS[task],
+                     scope or SCOPES[task], note)  # fmt: skip
+
+
+def models(settings: Settings, siglip: bool) -> list[ModelPlan]:
+    """The training configurations, in the order of the paper's tables (ours inserted)."""
+    return [
+        *(_per_task("Bi-ACT", "Bi-ACT", None, t) for t in PER_TASK),
+        *(_per_task("Bi-VLA (MiniLM)", None, "minilm", t, OURS) for t in PER_TASK),
+        _per_task(
+            "Bi-VLA (DistilBERT)",
+            "Bi-VLA (DistilBERT)",
+            "distilbert",
+            TWO_TARGET,
+            scope="Two-Target only",
+        ),
+        *(_per_task("Bi-VLA (SigLIP)", "Bi-VLA (SigLIP)", "siglip", t) for t in PER_TASK),
+        _mix(settings, siglip),
+    ]
+
+
+def _mix(settings: Settings, siglip: bool) -> ModelPlan:
+    """Bi-VLA Mix: one policy on both tasks' data (SigLIP when present, else MiniLM)."""
+    encoder = "siglip" if siglip else "minilm"
+    data = PER_TASK if settings.quick else ("mix",)
+    note = "" if siglip else "MiniLM in place of SigLIP (no SigLIP weights on this machine)"
+    method = "Bi-VLA (SigLIP-Mix)" if siglip else "Bi-VLA (MiniLM-Mix)"
+    return ModelPlan(f"bi-vla-mix-{encoder}", method, "Bi-VLA (SigLIP-Mix)", "bi-vla", encoder,
+                     data, (TWO_TARGET, TWO_SOURCE, THREE_BALL), "Two-Target and Two-Source",
+                     note)  # fmt: skip

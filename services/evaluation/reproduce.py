@@ -1,0 +1,302 @@
+"""``bivla reproduce``: the paper's experiment end to end, as resumable stages.
+
+1. **collect**: scripted-operator demonstrations through a robot service (``bivla collect``'s
+   machinery; a private router and a ``lockstep`` robot are started for it, logs in
+   ``OUT/logs/services.log``) into ``OUT/datasets/<name>``.
+2. **train**: every configuration of :mod:`services.evaluation.plan` on DABI samples of its
+   datasets into ``OUT/checkpoints/<name>`` (the training API of ``bivla train``; resumes an
+   interrupted run from its last checkpoint). Configurations whose encoder weights are missing
+   are recorded as skipped, with the reason.
+3. **eval**: every (model, task) pair with ``bivla eval``'s machinery into
+   ``OUT/eval/<model>/<task>[-swap]`` (report, table, videos, joint plots).
+4. **results**: ``docs/results.md`` (or ``--results``): our tables beside the paper's.
+
+Every stage is recorded in ``OUT/manifest.json``; a rerun reuses finished stages whose inputs
+did not change (see :mod:`services.evaluation.manifest`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import shutil
+import socket
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from bivla.errors import BivlaError
+from services.evaluation.manifest import Manifest
+from services.evaluation.plan import EVAL_SEED, TWO_TARGET, DatasetPlan, ModelPlan, Settings
+from services.evaluation.plan import datasets as dataset_plans
+from services.evaluation.plan import models as model_plans
+
+ROBOT = "omx0"
+COLLECT_TIMEOUT_S = 300.0
+"""Wall seconds to wait for one demonstration's outcome."""
+SERVICES_TIMEOUT_S = 180.0
+
+
+class ReproduceError(BivlaError):
+    """A stage failed (its record in the manifest says why)."""
+
+
+@dataclass
+class Options:
+    """out: output folder. results: the results page. fresh: ignore the old manifest.
+    command: the command line that started this (quoted in the results page)."""
+
+    out: Path
+    results: Path
+    settings: Settings
+    fresh: bool = False
+    command: str = "bivla reproduce"
+
+
+def weights_missing(encoder: str | None) -> str | None:
+    """Why ``encoder``'s weights cannot be used here (``None``: they are found, or no encoder
+    is needed), looked up as the language service does, without loading them."""
+    if encoder is None:
+        return None
+    from services.language.encoders import find_weights
+    from services.language.errors import MissingWeightsError
+
+    try:
+        find_weights(encoder)
+    except MissingWeightsError as exc:
+        return str(exc)
+    return None
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+@contextlib.contextmanager
+def collection_services(log: Path) -> Iterator[Any]:
+    """A private router and a ``lockstep`` robot service for ``bivla collect``'s machinery;
+    yields the bus settings that reach them. Their logs go to ``log``."""
+    from bivla.bus import BusSettings
+    from bivla.cli.up import launcher_for
+    from bivla.deploy.launcher import running
+
+    log.parent.mkdir(parents=True, exist_ok=True)
+    setup = argparse.Namespace(
+        checkpoint="-",
+        data=str(log.parent),
+        clock="lockstep",
+        encoder="minilm",
+        port=_free_port(),
+        gateway_port=0,
+    )
+    with log.open("a") as stream:
+        launcher, endpoint = launcher_for(setup, out=stream, only={"router", "robot"})
+        with running(launcher, endpoint, SERVICES_TIMEOUT_S):
+            yield BusSettings(mode="client", connect=[endpoint], connect_timeout_ms=10_000)
+
+
+class Reproduction:
+    """Runs the stages of one output folder (see the module docstring)."""
+
+    def __init__(self, options: Options, say: Callable[[str], None]) -> None:
+        self.options, self.settings, self.say = options, options.settings, say
+        self.out = options.out
+        self.manifest = Manifest(self.out / "manifest.json", fresh=options.fresh)
+        self.manifest.data["settings"] = self.settings.to_json()
+        self.manifest.data["command"] = options.command
+        self.siglip_missing = weights_missing("siglip")
+        self.datasets = dataset_plans(self.settings)
+        self.models = model_plans(self.settings, siglip=self.siglip_missing is None)
+
+    def run(self) -> Path:
+        """Every stage, then the results page; returns its path.
+
+        Raises:
+            ReproduceError: a stage failed (the manifest records which and why).
+        """
+        begin = time.perf_counter()
+        self.collect_all()
+        for model in self.models:
+            self.train(model)
+        for model in self.models:
+            for task, swap in self.evaluations(model):
+                self.evaluate(model, task, swap)
+        self.manifest.data["last_run_wall_s"] = round(time.perf_counter() - begin, 1)
+        self.manifest.save()
+        from services.evaluation.results import write_results
+
+        path = write_results(self.options.results, self)
+        self.say(f"results: {path}")
+        return path
+
+    def _reuse(self, name: str, params: dict[str, Any], output: Path) -> bool:
+        """Stage ``name`` finished with ``params`` and its ``output`` is still there."""
+        if self.manifest.reusable(name, params) and output.exists():
+            self.say(f"{name}: reused")
+            return True
+        return False
+
+    def evaluations(self, model: ModelPlan) -> list[tuple[str, bool]]:
+        """(task, instruction swap) pairs ``model`` is evaluated on."""
+        pairs = [(task, False) for task in model.tasks]
+        if self.settings.swap and model.variant == "bi-vla" and TWO_TARGET in model.tasks:
+            pairs.append((TWO_TARGET, True))
+        return pairs
+
+    # -- collect ------------------------------------------------------------------------
+    def collect_params(self, plan: DatasetPlan) -> dict[str, Any]:
+        return {"tasks": plan.tasks, "per_condition": plan.per_condition, "seed": plan.seed}
+
+    def collect_all(self) -> None:
+        pending = []
+        for plan in self.datasets:
+            folder = self.out / "datasets" / plan.name
+            if not self._reuse(f"collect/{plan.name}", self.collect_params(plan), folder):
+                pending.append(plan)
+        if not pending:
+            return
+        self.say("starting a router and a lockstep robot for the demonstrations ...")
+        with collection_services(self.out / "logs" / "services.log") as bus:
+            for plan in pending:
+                self.collect(plan, bus)
+
+    def collect(self, plan: DatasetPlan, bus: Any) -> None:
+        from services.recorder.collect_cli import run_collection
+        from services.recorder.errors import RecorderError
+
+        name, params = f"collect/{plan.name}", self.collect_params(plan)
+        folder = self.out / "datasets" / plan.name
+        shutil.rmtree(folder, ignore_errors=True)  # a collection does not resume
+        command = (
+            f"bivla collect --task {','.join(plan.tasks)} --per-condition "
+            f"{plan.per_condition} --seed {plan.seed} --out {folder}"
+        )
+        self.say(f"{name}: {command}")
+        begin = time.perf_counter()
+        try:
+            report = run_collection(bus, ROBOT, list(plan.tasks), plan.per_condition, folder,
+                                    plan.seed, COLLECT_TIMEOUT_S, progress=False)  # fmt: skip
+        except RecorderError as exc:
+            self.manifest.record(name, "failed", params, reason=str(exc), command=command)
+            raise ReproduceError(f"{name} failed: {exc}") from exc
+        self.manifest.record(name, "done", params, wall_s=round(time.perf_counter() - begin, 1),
+                             dataset=str(folder.relative_to(self.out)), kept=len(report.kept),
+                             summary=report.summary(), command=command)  # fmt: skip
+        self.say(f"{name}: {report.summary()}")
+
+    # -- train --------------------------------------------------------------------------
+    def checkpoint(self, model: ModelPlan) -> Path:
+        return self.out / "checkpoints" / model.name
+
+    def train_params(self, model: ModelPlan) -> dict[str, Any]:
+        s = self.settings
+        data = {
+            d: self.manifest.stages.get(f"collect/{d}", {}).get("finished_at")
+            for d in model.datasets
+        }
+        return {
+            "variant": model.variant,
+            "encoder": model.encoder,
+            "datasets": data,
+            "steps": s.steps,
+            "batch_size": s.batch_size,
+            "seed": s.seed,
+            "model": s.to_json()["model"],
+        }
+
+    def train(self, model: ModelPlan) -> None:
+        from services.evaluation.training import train_model
+
+        name, params = f"train/{model.name}", self.train_params(model)
+        missing = weights_missing(model.encoder)
+        if missing is not None:
+            self.manifest.record(name, "skipped", params, reason=missing)
+            self.say(f"{name}: skipped: no {model.encoder} weights ({missing.splitlines()[0]})")
+            return
+        folder = self.checkpoint(model)
+        if self._reuse(name, params, folder / "config.json"):
+            return
+        resume = self.manifest.resumable(name, params) and (folder / "config.json").exists()
+        if not resume:
+            shutil.rmtree(folder, ignore_errors=True)
+        self.manifest.record(name, "running", params)
+        self.say(
+            f"{name}: training {model.method} on {', '.join(model.datasets)}"
+            f"{' (resuming)' if resume else ''} ..."
+        )
+        begin = time.perf_counter()
+        roots = [self.out / "datasets" / d for d in model.datasets]
+        info = train_model(model, roots, self.settings, folder, resume)
+        self.manifest.record(name, "done", params, wall_s=round(time.perf_counter() - begin, 1),
+                             checkpoint=str(folder.relative_to(self.out)), **info)  # fmt: skip
+        self.say(f"{name}: step {info['step']}, loss {info['loss']}")
+
+    # -- eval ---------------------------------------------------------------------------
+    def eval_name(self, model: ModelPlan, task: str, swap: bool) -> str:
+        return f"eval/{model.name}/{task}{'-swap' if swap else ''}"
+
+    def eval_params(self, model: ModelPlan, task: str, swap: bool) -> dict[str, Any]:
+        s = self.settings
+        trained = self.manifest.stages.get(f"train/{model.name}", {}).get("finished_at")
+        return {
+            "trained": trained,
+            "trials": s.trials,
+            "seed": EVAL_SEED,
+            "swap": swap,
+            "time_limit": s.time_limit,
+            "videos": s.videos,
+        }
+
+    def eval_config(self, model: ModelPlan, task: str, swap: bool) -> Any:
+        """The :class:`~services.evaluation.evaluate.EvalConfig` of one evaluation stage."""
+        from services.evaluation.evaluate import EvalConfig
+
+        s = self.settings
+        return EvalConfig(policy=self.checkpoint(model), task=task,
+                          out=self.out / self.eval_name(model, task, swap), trials=s.trials,
+                          seed=EVAL_SEED, workers=s.workers, instruction_swap=swap,
+                          time_limit=s.time_limit, videos=s.videos,
+                          method=model.method)  # fmt: skip
+
+    def evaluate(self, model: ModelPlan, task: str, swap: bool) -> None:
+        from services.evaluation.evaluate import evaluate
+
+        name, params = self.eval_name(model, task, swap), self.eval_params(model, task, swap)
+        train = self.manifest.stages.get(f"train/{model.name}", {})
+        if train.get("status") != "done":
+            reason = f"{model.name} was not trained: {train.get('reason')}"
+            self.manifest.record(name, "skipped", params, reason=reason)
+            return
+        config = self.eval_config(model, task, swap)
+        if self._reuse(name, params, config.out / "eval.json"):
+            return
+        self.say(f"{name}: {eval_command(config)}")
+        report = evaluate(config, say=lambda line: self.say(f"  {line}"))
+        status = "done" if report["complete"] else "failed"
+        self.manifest.record(name, status, params, wall_s=report["wall_time_s"],
+                             report=str((config.out / "eval.json").relative_to(self.out)),
+                             command=eval_command(config),
+                             overall=report["overall"]["overall"]["rate"])  # fmt: skip
+        if status == "failed":
+            raise ReproduceError(f"{name}: {len(report['failures'])} worker(s) failed or it was "
+                                 f"interrupted; see {config.out / 'eval.json'}")  # fmt: skip
+
+
+def eval_command(config: Any) -> str:
+    """The ``bivla eval`` command line equivalent to an :class:`EvalConfig`."""
+    parts = [
+        f"bivla eval --policy {config.policy} --task {config.task}",
+        f"--trials {config.trials} --seed {config.seed} --workers {config.workers}",
+        f"--videos {config.videos} --out {config.out}",
+    ]
+    if config.time_limit is not None:
+        parts.append(f"--time-limit {config.time_limit:g}")
+    if config.instruction_swap:
+        parts.append("--instruction-swap")
+    if config.method:
+        parts.append(f"--method '{config.method}'")
+    return " ".join(parts)

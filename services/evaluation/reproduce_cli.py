@@ -1,0 +1,100 @@
+"""``bivla reproduce``: the paper's whole experiment in simulation. Collects the
+demonstrations (3 Up + 3 Down per task, 1 per condition for Mix), trains Bi-ACT, Bi-VLA with
+the offline encoder (MiniLM), Bi-VLA (DistilBERT / SigLIP) when their weights are on this
+machine, and Bi-VLA Mix, evaluates them on Two-Target, Two-Source and Three-ball, and writes
+the results page beside the paper's numbers. Resumable: rerun the same command and finished
+stages are reused (OUT/manifest.json). --quick is the CI-sized version (tiny models, 1 demo
+per condition, 2 short trials per condition: a few minutes)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+from services.evaluation.plan import Settings, quick_settings
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "reproduce",
+        help="collect, train and evaluate the paper's configurations",
+        description=__doc__,
+    )
+    p.add_argument("--quick", action="store_true", help="the small CI-sized version")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default runs/reproduce, or runs/reproduce-quick)",
+    )
+    p.add_argument(
+        "--results",
+        type=Path,
+        default=None,
+        help="results page (default docs/results.md; with --quick OUT/results.md)",
+    )
+    p.add_argument("--fresh", action="store_true", help="ignore the manifest: redo every stage")
+    p.add_argument("--demos", type=int, default=None, help="demos per condition (paper: 3)")
+    p.add_argument(
+        "--trials", type=int, default=None, help="evaluation trials per condition (paper: 10)"
+    )
+    p.add_argument("--steps", type=int, default=None, help="training steps per model")
+    p.add_argument("--batch-size", type=int, default=None)
+    p.add_argument("--time-limit", type=float, default=None, help="sim s per trial")
+    p.add_argument(
+        "--workers", type=int, default=None, help="evaluation worker processes (0: in this process)"
+    )
+    p.add_argument("--no-swap", action="store_true", help="skip the instruction-swap runs")
+    p.set_defaults(func=run)
+
+
+def settings_from(args: argparse.Namespace) -> Settings:
+    """The :class:`Settings` of the command line (``--quick`` first, then each flag given)."""
+    changes = {
+        name: getattr(args, name)
+        for name in ("demos", "trials", "steps", "batch_size", "time_limit", "workers")
+        if getattr(args, name) is not None
+    }
+    if args.no_swap:
+        changes["swap"] = False
+    return quick_settings(**changes) if args.quick else Settings(**changes)
+
+
+def run(args: argparse.Namespace) -> int:
+    from services.evaluation.reproduce import Options, Reproduction
+
+    settings = settings_from(args)
+    out = args.out or Path("runs/reproduce-quick" if args.quick else "runs/reproduce")
+    results = args.results or (out / "results.md" if args.quick else Path("docs/results.md"))
+
+    def say(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    options = Options(
+        out=out, results=results, settings=settings, fresh=args.fresh, command=_command(args)
+    )
+    Reproduction(options, say).run()
+    print(results)
+    return 0
+
+
+def _command(args: argparse.Namespace) -> str:
+    """The command line of ``args`` (the flags that were given)."""
+    words = ["bivla", "reproduce"] + (["--quick"] if args.quick else [])
+    for flag in (
+        "out",
+        "results",
+        "demos",
+        "trials",
+        "steps",
+        "batch_size",
+        "time_limit",
+        "workers",
+    ):
+        value = getattr(args, flag)
+        if value is not None:
+            words += [f"--{flag.replace('_', '-')}", str(value)]
+    words += (["--no-swap"] if args.no_swap else []) + (["--fresh"] if args.fresh else [])
+    return shlex.join(words)

@@ -1,0 +1,85 @@
+"""Training one configuration of ``bivla reproduce`` with the training API of ``bivla train``
+(the same dataset loader, encoders and loop), so the tiny ``--quick`` model, which the
+command line cannot describe, goes through the same code."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from services.evaluation.plan import ModelPlan, Settings
+from services.evaluation.trial import embed
+
+OFFSETS = 10
+"""DABI offsets (all ten: 10x augmentation, as the paper)."""
+
+
+def policy_config(model: ModelPlan, settings: Settings, text_dim: int) -> Any:
+    """The :class:`~services.policy.configuration.PolicyConfig` of ``model``: the defaults of
+    ``bivla train`` with ``settings.model`` on top."""
+    from services.policy.configuration import PolicyConfig
+
+    return PolicyConfig(
+        variant=model.variant, encoder=model.encoder, text_dim=text_dim, **settings.model
+    )  # type: ignore[arg-type]
+
+
+def train_command(model: ModelPlan, roots: Sequence[Path], settings: Settings, out: Path) -> str:
+    """The ``bivla train`` command line that trains the same model (``--quick``'s tiny model
+    has no command-line form: that is said instead)."""
+    data = " ".join(f"--dataset {r}" for r in roots)
+    encoder = f" --encoder {model.encoder}" if model.encoder else ""
+    command = (
+        f"bivla train {data} --variant {model.variant}{encoder} --out {out} "
+        f"--steps {settings.steps} --batch-size {settings.batch_size} "
+        f"--seed {settings.seed}"
+    )
+    if settings.model:
+        command += " [with the tiny model of --quick: training API only]"
+    return command
+
+
+def load_samples(
+    model: ModelPlan, roots: Sequence[Path], settings: Settings
+) -> tuple[Any, Any, list[str], dict[str, Any] | None]:
+    """The DABI samples of ``roots`` (as ``bivla train`` loads them), their stats, their task
+    strings and, for Bi-VLA, one embedding per task by the model's encoder."""
+    from services.policy.cli import load_dataset
+
+    template = policy_config(model, settings, 1 if model.variant == "bi-vla" else 0)
+    args = argparse.Namespace(dataset=list(roots), offsets=OFFSETS, chunk_size=template.chunk_size,
+                              image_size=template.image_size)  # fmt: skip
+    dataset, stats, tasks = load_dataset(args)
+    embeddings = None
+    if model.encoder is not None:
+        embeddings = {task: embed(model.encoder, task) for task in tasks}
+    return dataset, stats, tasks, embeddings
+
+
+def train_model(
+    model: ModelPlan, roots: Sequence[Path], settings: Settings, out: Path, resume: bool
+) -> dict[str, Any]:
+    """Train ``model`` on the datasets ``roots`` into ``out`` (``resume``: continue it).
+
+    Returns:
+        ``{"step", "loss", "samples", "episodes", "tasks", "command"}``.
+    Raises:
+        services.policy.errors.DatasetError / PolicyConfigError: bad data or settings.
+    """
+    from services.policy.training import TrainConfig, train
+
+    dataset, stats, tasks, embeddings = load_samples(model, roots, settings)
+    dim = len(next(iter(embeddings.values()))) if embeddings else 0
+    train_config = TrainConfig(steps=settings.steps, batch_size=settings.batch_size,
+                               seed=settings.seed, save_every=max(1, min(500, settings.steps)),
+                               threads=1)  # fmt: skip
+    info = {"roots": [str(r) for r in roots], "tasks": tasks, "samples": len(dataset),
+            "episodes": len(dataset.episodes)}  # fmt: skip
+    result = train(policy_config(model, settings, dim), train_config, dataset, stats, embeddings,
+                   out, resume=resume, dataset_info=info, progress=False)  # fmt: skip
+    last = result.history[-1] if result.history else {}
+    return {"step": result.step, "loss": last.get("loss"), "samples": len(dataset),
+            "episodes": len(dataset.episodes), "tasks": tasks,
+            "command": train_command(model, roots, settings, out)}  # fmt: skip

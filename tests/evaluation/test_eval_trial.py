@@ -1,0 +1,72 @@
+"""Trials in this process: the plan of an evaluation, and the real robot driven to outcomes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from services.evaluation.evaluate import EvalConfig, plan_trials
+from services.evaluation.trial import TrialRunner, TrialSpec
+
+
+def test_plan_runs_every_condition_with_seeds_from_the_first(tmp_path: Path) -> None:
+    config = EvalConfig(Path("ckpt"), "two-target", tmp_path, trials=3, seed=7, videos=1)
+    specs, instructions = plan_trials(config)
+    assert instructions == {"up": "put ball upward", "down": "put ball downward"}
+    assert [(s.condition, s.seed) for s in specs] == [
+        ("up", 7), ("up", 8), ("up", 9), ("down", 7), ("down", 8), ("down", 9)]  # fmt: skip
+    assert [s.instruction for s in specs] == ["put ball upward"] * 3 + ["put ball downward"] * 3
+    assert [bool(s.video) for s in specs] == [True, False, False] * 2
+    assert specs[0].video == str(tmp_path / "videos" / "up-seed7.mp4")
+
+
+def test_plan_swaps_the_instructions(tmp_path: Path) -> None:
+    config = EvalConfig(Path("c"), "two-source", tmp_path, trials=1, instruction_swap=True)
+    specs, _ = plan_trials(config)
+    assert [(s.condition, s.instruction) for s in specs] == [
+        ("up", "pick ball downward"), ("down", "pick ball upward")]  # fmt: skip
+
+
+def test_a_tiny_policy_runs_trials_to_an_outcome_and_the_fault_is_released(
+    tiny_bi_act: Path,
+) -> None:
+    runner = TrialRunner(tiny_bi_act, "two-target", time_limit=1.0)
+    try:
+        first = runner.run(TrialSpec("up", 0, "put ball upward"))
+        second = runner.run(TrialSpec("down", 1, "put ball downward"))
+    finally:
+        runner.close()
+    for result in (first, second):
+        assert result.outcome in ("fault", "timeout", "dropped", "success")
+        assert 0.0 < result.duration_s <= 1.0 + 1e-9
+        assert len(result.final_ball_xy) == 2
+    assert (second.condition, second.seed) == ("down", 1)
+    data = first.to_json(with_joints=True)
+    assert set(data["joints"]) == {"t", "follower", "leader"}
+    assert "joints" not in first.to_json()
+
+
+@pytest.mark.slow
+def test_the_replayed_demonstration_succeeds_deterministically_on_video(tmp_path: Path) -> None:
+    from services.controller.demo import scripted_demonstration
+    from services.controller.replay import ReplayPolicy
+    from services.recorder.video import probe_video
+
+    policy = ReplayPolicy(scripted_demonstration("two-target", "up", 0))
+    runner = TrialRunner(policy, "two-target")
+    try:
+        video = tmp_path / "up.mp4"
+        first = runner.run(TrialSpec("up", 0, "put ball upward", str(video)))
+        again = runner.run(TrialSpec("up", 0, "put ball upward"))
+    finally:
+        runner.close()
+    assert first.outcome == "success", first
+    assert list(first.phases) == ["pick", "move", "place"]
+    assert first.in_target_of == ["up"]
+    assert (again.outcome, again.phases) == (first.outcome, first.phases)
+    info = probe_video(video)
+    assert info["codec"] == "h264" and info["frames"] >= 25 * first.duration_s - 2
+    joints = np.asarray(first.joints.follower)
+    assert joints.shape[1] == 5 and len(joints) == pytest.approx(20 * first.duration_s, abs=2)

@@ -1,0 +1,231 @@
+"""``bivla reproduce`` without the heavy work: the plan, the manifest, stage reuse, the page.
+
+The collection, training and evaluation functions are replaced by fakes that write what the
+real ones write, so the stage logic is checked in milliseconds (the real run is in
+test_reproduce_quick.py).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+from pathlib import Path
+
+import pytest
+
+from services.evaluation import reproduce as reproduce_module
+from services.evaluation.manifest import Manifest, ManifestError
+from services.evaluation.plan import EVAL_SEED, Settings, datasets, models, quick_settings
+from services.evaluation.report import ReportInputs, build_report
+from services.evaluation.reproduce import Options, Reproduction, weights_missing
+from services.evaluation.trial import TrialResult
+
+
+def fake_siglip_cache(hf_home: Path) -> None:
+    """The files the SigLIP lookup wants, in an HF cache (enough for detection, not loading)."""
+    repo = hf_home / "hub" / "models--google--siglip-base-patch16-224"
+    snapshot = repo / "snapshots" / ("0" * 40)
+    snapshot.mkdir(parents=True)
+    for name in ("config.json", "model.safetensors", "spiece.model"):
+        (snapshot / name).write_text("{}")
+    (repo / "refs").mkdir()
+    (repo / "refs" / "main").write_text("0" * 40)
+
+
+def test_the_plan_follows_the_papers_table() -> None:
+    full, quick = Settings(), quick_settings()
+    assert [(d.name, d.per_condition) for d in datasets(full)] == [
+        ("two-target", 3),
+        ("two-source", 3),
+        ("mix", 1),
+    ]
+    assert [d.name for d in datasets(quick)] == ["two-target", "two-source"]
+    names = [m.name for m in models(full, siglip=False)]
+    assert names == [
+        "bi-act-two-target",
+        "bi-act-two-source",
+        "bi-vla-minilm-two-target",
+        "bi-vla-minilm-two-source",
+        "bi-vla-distilbert-two-target",
+        "bi-vla-siglip-two-target",
+        "bi-vla-siglip-two-source",
+        "bi-vla-mix-minilm",
+    ]
+    mix = models(full, siglip=True)[-1]
+    assert (mix.name, mix.method, mix.datasets) == (
+        "bi-vla-mix-siglip",
+        "Bi-VLA (SigLIP-Mix)",
+        ("mix",),
+    )
+    assert models(quick, siglip=False)[-1].datasets == ("two-target", "two-source")
+    by_name = {m.name: m for m in models(full, siglip=False)}
+    assert by_name["bi-act-two-source"].tasks == ("two-source", "three-ball")
+    assert by_name["bi-vla-distilbert-two-target"].tasks == ("two-target",)
+
+
+def test_siglip_is_detected_the_way_the_language_service_looks(tmp_path, monkeypatch) -> None:
+    monkeypatch.setenv("HF_HOME", str(tmp_path))
+    assert "siglip-base-patch16-224" in (weights_missing("siglip") or "")
+    assert weights_missing("minilm") is None and weights_missing(None) is None
+    fake_siglip_cache(tmp_path)
+    assert weights_missing("siglip") is None
+
+
+def test_manifest_reuses_only_finished_stages_with_the_same_params(tmp_path: Path) -> None:
+    manifest = Manifest(tmp_path / "manifest.json")
+    manifest.record("train/a", "running", {"steps": 3, "tasks": ("x",)})
+    assert manifest.resumable("train/a", {"steps": 3, "tasks": ["x"]})
+    assert manifest.reusable("train/a", {"steps": 3, "tasks": ["x"]}) is None
+    manifest.record("train/a", "done", {"steps": 3, "tasks": ("x",)}, loss=0.5)
+    again = Manifest(tmp_path / "manifest.json")
+    assert again.reusable("train/a", {"steps": 3, "tasks": ("x",)})["loss"] == 0.5
+    assert again.reusable("train/a", {"steps": 4, "tasks": ("x",)}) is None
+    assert Manifest(tmp_path / "manifest.json", fresh=True).stages == {}
+    (tmp_path / "bad.json").write_text('{"schema": "other"}')
+    with pytest.raises(ManifestError, match="not a bivla-reproduce/1"):
+        Manifest(tmp_path / "bad.json")
+
+
+class Fakes:
+    """Stand-ins for the collection, training and evaluation; they count their calls."""
+
+    def __init__(self) -> None:
+        self.calls: dict[str, list] = {"collect": [], "train": [], "eval": []}
+
+    def collect(self, bus, robot, tasks, per_condition, folder, seed, timeout, progress):
+        self.calls["collect"].append((tuple(tasks), per_condition, seed))
+        folder.mkdir(parents=True)
+
+        class Report:
+            kept = [object()] * (2 * per_condition * len(tasks))
+
+            def summary(self) -> str:
+                return f"kept {len(self.kept)}"
+
+        return Report()
+
+    def train(self, model, roots, settings, out, resume):
+        self.calls["train"].append((model.name, resume))
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.json").write_text("{}")
+        return {"step": settings.steps, "loss": 0.25, "command": f"bivla train ... {model.name}"}
+
+    def evaluate(self, config, say=None):
+        self.calls["eval"].append((config.policy.name, config.task, config.instruction_swap))
+        assert config.seed == EVAL_SEED
+        trials = [
+            TrialResult(
+                c,
+                config.seed + i,
+                "t",
+                "success" if c == "up" else "dropped",
+                {"pick": 1.0},
+                3.0,
+                1.0,
+            )
+            for c in ("up", "down")
+            for i in range(config.trials)
+        ]
+        report = build_report(
+            ReportInputs(
+                {"path": str(config.policy), "model_id": "m", "variant": "x", "encoder": None},
+                config.task,
+                ["up", "down"],
+                {"up": "t", "down": "u"},
+                config.instruction_swap,
+                {"trials_per_condition": config.trials, "seed": config.seed},
+                trials,
+                len(trials),
+                1.0,
+            )
+        )
+        config.out.mkdir(parents=True, exist_ok=True)
+        (config.out / "eval.json").write_text(json.dumps(report))
+        (config.out / "table.md").write_text("| Method |")
+        return report
+
+
+@pytest.fixture()
+def fakes(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> Fakes:
+    import services.evaluation.evaluate as evaluate_module
+    import services.evaluation.training as training_module
+    import services.recorder.collect_cli as collect_module
+
+    monkeypatch.setenv("HF_HOME", str(tmp_path / "hf"))  # no SigLIP, no DistilBERT
+    fakes = Fakes()
+    monkeypatch.setattr(
+        reproduce_module, "collection_services", lambda log: contextlib.nullcontext(None)
+    )
+    monkeypatch.setattr(collect_module, "run_collection", fakes.collect)
+    monkeypatch.setattr(training_module, "train_model", fakes.train)
+    monkeypatch.setattr(evaluate_module, "evaluate", fakes.evaluate)
+    return fakes
+
+
+def run(tmp_path: Path, **changes) -> Reproduction:
+    options = Options(
+        tmp_path / "out",
+        tmp_path / "results.md",
+        quick_settings(**changes),
+        command="bivla reproduce --quick",
+    )
+    reproduction = Reproduction(options, say=lambda line: None)
+    reproduction.run()
+    return reproduction
+
+
+def test_a_rerun_reuses_every_finished_stage(fakes: Fakes, tmp_path: Path) -> None:
+    first = run(tmp_path)
+    assert len(fakes.calls["collect"]) == 2
+    assert [name for name, _ in fakes.calls["train"]] == [
+        "bi-act-two-target",
+        "bi-act-two-source",
+        "bi-vla-minilm-two-target",
+        "bi-vla-minilm-two-source",
+        "bi-vla-mix-minilm",
+    ]
+    assert len(fakes.calls["eval"]) == 9
+    stages = first.manifest.stages
+    assert stages["train/bi-vla-siglip-two-target"]["status"] == "skipped"
+    assert "siglip" in stages["train/bi-vla-siglip-two-target"]["reason"]
+    assert stages["eval/bi-vla-siglip-two-source/three-ball"]["status"] == "skipped"
+    fakes.calls = {"collect": [], "train": [], "eval": []}
+    run(tmp_path)
+    assert fakes.calls == {"collect": [], "train": [], "eval": []}
+    run(tmp_path, trials=3)  # new evaluation settings: the models are reused
+    assert (fakes.calls["collect"], fakes.calls["train"]) == ([], [])
+    assert len(fakes.calls["eval"]) == 9
+
+
+def test_an_interrupted_training_resumes_and_new_data_retrains(fakes: Fakes, tmp_path) -> None:
+    first = run(tmp_path)
+    name = "train/bi-act-two-target"
+    record = first.manifest.stages[name]
+    first.manifest.record(name, "running", record["params"])
+    fakes.calls["train"].clear()
+    run(tmp_path)
+    assert fakes.calls["train"] == [("bi-act-two-target", True)]
+    fakes.calls = {"collect": [], "train": [], "eval": []}
+    run(tmp_path, demos=2)  # more demonstrations: everything downstream is redone
+    assert len(fakes.calls["collect"]) == 2
+    assert all(not resume for _, resume in fakes.calls["train"])
+    assert len(fakes.calls["train"]) == 5 and len(fakes.calls["eval"]) == 9
+
+
+def test_the_results_page_sets_our_numbers_beside_the_papers(fakes: Fakes, tmp_path) -> None:
+    run(tmp_path, swap=True)
+    page = (tmp_path / "results.md").read_text()
+    assert "This is a `--quick` run" in page
+    sections = page.split("\n## ")
+    two_target = next(s for s in sections if s.startswith("Two-Target"))
+    assert "| Bi-ACT | Up | 100 (100) | 0 (100) | 0 (100) | 100 (100) |" in two_target
+    for overall in ("**50 [", "skipped (60)**", "skipped (90)**", "(70)**"):
+        assert overall in two_target
+    assert "(95)**" in next(s for s in sections if s.startswith("Two-Source (vision"))
+    assert "(75)**" in next(s for s in sections if s.startswith("Two-Source, unlearned"))
+    assert "Bi-VLA (MiniLM-Mix)" in page and "MiniLM in place of SigLIP" in page
+    assert "## Language following: instruction swap" in page
+    assert "## Skipped" in page and "bi-vla-siglip-two-target" in page
+    assert "bivla eval --policy" in page and "--time-limit 3 --method 'Bi-ACT'" in page
+    assert "`bivla collect --task two-target --per-condition 1 --seed 0" in page
+    assert "](out/eval/bi-act-two-target/two-target/table.md)" in page
