@@ -14,7 +14,7 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from multiprocessing import resource_tracker, shared_memory
 
 import zenoh
@@ -59,6 +59,13 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
+def _pump(work: Callable[[], bool], done: Callable[[], bool]) -> None:
+    """Call ``work`` until ``done``; sleep a little whenever it found nothing to do."""
+    while not done():
+        if not work():
+            time.sleep(IDLE_SLEEP_S)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parse(argv)
     logging.basicConfig(level="INFO", format="%(asctime)s %(name)s %(levelname)s %(message)s")
@@ -86,12 +93,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                 lambda task: MujocoSceneRenderer(task, args.height, args.width),
             )  # fmt: skip
             state.set_word(_Header.READY, 1)
+
+            def done() -> bool:
+                return stop.is_set() or state.closed or os.getppid() != parent
+
+            joint_pump = threading.Thread(
+                target=_pump, args=(streamer.publish_joints, done), name="joints"
+            )
+            joint_pump.start()
             try:
-                while not (stop.is_set() or state.closed or os.getppid() != parent):
-                    if not streamer.step():
-                        time.sleep(IDLE_SLEEP_S)
-                streamer.step()  # what the loop wrote before closing
+                _pump(streamer.render_new, done)  # on this thread: it owns the GL context
             finally:
+                joint_pump.join()
+                streamer.publish_joints()  # what the loop wrote before closing
                 streamer.close()
     finally:
         state.release()

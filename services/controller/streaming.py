@@ -80,13 +80,19 @@ class Streamer:
 
     def step(self) -> bool:
         """Publish what is new; ``True`` if there was anything."""
+        published = self.publish_joints()
+        return self.render_new() or published
+
+    def publish_joints(self) -> bool:
+        """Publish every unread joint record; ``True`` if there was any. May run on its own
+        thread beside :meth:`render_new` (they share nothing), so a render never delays a
+        joint sample."""
         records = self.state.take(BATCH)
         for record in records:
             self._publish_joints(self._sample(record))
         self.published += len(records)
-        rendered = self._render_new()
         self.state.set_word(_Header.PUBLISHED, self.published)
-        return len(records) > 0 or rendered
+        return len(records) > 0
 
     def _sample(self, r: np.ndarray) -> JointSample:
         return JointSample(
@@ -99,7 +105,8 @@ class Streamer:
             wall_time=float(r[4]),
         )
 
-    def _render_new(self) -> bool:
+    def render_new(self) -> bool:
+        """Render, publish and write back the newest snapshot, if there is a new one."""
         scene, task = self.state.task()
         if scene == 0:
             return False
