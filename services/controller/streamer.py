@@ -34,15 +34,36 @@ IDLE_SLEEP_S = 0.0005
 _PR_SET_PDEATHSIG = 1
 
 
+TERM_GRACE_S = 1.0
+"""After SIGTERM, how long the streamer goes on waiting for the robot to close the block."""
+
+
 def _stop_event() -> threading.Event:
-    """Set on SIGTERM or when the robot dies. SIGINT (Ctrl-C reaches the whole process group)
-    is ignored: the robot closes the block once its loop has stopped, so its last samples are
-    still published."""
+    """Set on SIGTERM (or when the robot dies, through the parent-death signal). SIGINT
+    (Ctrl-C reaches the whole process group) is ignored: the robot closes the block once its
+    loop has stopped, so its last samples are still published."""
     stop = threading.Event()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, lambda signum, frame: stop.set())
     ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
     return stop
+
+
+def _until(state: SharedState, stop: threading.Event, parent: int) -> Callable[[], bool]:
+    """When the streamer is done: the robot closed the block or died, or a SIGTERM is
+    :data:`TERM_GRACE_S` old (a SIGTERM to the whole group reaches the robot too, and the robot
+    must not see its streamer gone before its own loop has stopped)."""
+    since: list[float] = []
+
+    def done() -> bool:
+        if state.closed or os.getppid() != parent:
+            return True
+        if stop.is_set():
+            since[:] = since or [time.monotonic()]
+            return time.monotonic() - since[0] > TERM_GRACE_S
+        return False
+
+    return done
 
 
 def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -66,47 +87,53 @@ def _pump(work: Callable[[], bool], done: Callable[[], bool]) -> None:
             time.sleep(IDLE_SLEEP_S)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    args = _parse(argv)
-    logging.basicConfig(level="INFO", format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    settings = FrameSettings(args.width, args.height, FrameEncoding(args.encoding), args.quality)
+def _attach(args: argparse.Namespace) -> tuple[shared_memory.SharedMemory, SharedState]:
     shm = shared_memory.SharedMemory(name=args.shm)
     # The robot owns (and unlinks) the block; this process must not.
     resource_tracker.unregister(shm._name, "shared_memory")  # type: ignore[attr-defined]
-    state = SharedState(shm.buf, Layout(args.capacity, args.frame_bytes, len(CAMERAS)), False)
-    parent, stop = os.getppid(), _stop_event()
-    if args.avoid_cpu is not None and len(os.sched_getaffinity(0) - {args.avoid_cpu}) > 0:
-        os.sched_setaffinity(0, os.sched_getaffinity(0) - {args.avoid_cpu})
+    layout = Layout(args.capacity, args.frame_bytes, len(CAMERAS))
+    return shm, SharedState(shm.buf, layout, create=False)
+
+
+def _serve(session: zenoh.Session, state: SharedState, args: argparse.Namespace, done) -> None:
+    """Publishers, then joints on one thread and renders on this one (it owns the GL context)
+    until ``done()``."""
     block = zenoh.CongestionControl.BLOCK
+    joints = session.declare_publisher(
+        keys.joints(args.robot), congestion_control=block, express=True
+    )
+    cameras = {name: session.declare_publisher(keys.camera(name, args.robot),
+                                               congestion_control=block)
+               for name in CAMERAS}  # fmt: skip
+    settings = FrameSettings(args.width, args.height, FrameEncoding(args.encoding), args.quality)
+    streamer = Streamer(
+        state, settings,
+        lambda s: joints.put(encode(s)),
+        lambda f: cameras[f.camera].put(encode(f)),
+        lambda task: MujocoSceneRenderer(task, args.height, args.width),
+    )  # fmt: skip
+    state.set_word(_Header.READY, 1)
+    joint_pump = threading.Thread(target=_pump, args=(streamer.publish_joints, done))
+    joint_pump.start()
+    try:
+        _pump(streamer.render_new, done)
+    finally:
+        joint_pump.join()
+        streamer.publish_joints()  # what the loop wrote before closing
+        streamer.close()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parse(argv)
+    logging.basicConfig(level="INFO", format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    shm, state = _attach(args)
+    done = _until(state, _stop_event(), os.getppid())
+    others = os.sched_getaffinity(0) - {args.avoid_cpu}
+    if args.avoid_cpu is not None and others:
+        os.sched_setaffinity(0, others)
     try:
         with open_session(load_settings(BusSettings)) as session:
-            joints = session.declare_publisher(
-                keys.joints(args.robot), congestion_control=block, express=True
-            )
-            cameras = {name: session.declare_publisher(keys.camera(name, args.robot),
-                                                       congestion_control=block)
-                       for name in CAMERAS}  # fmt: skip
-            streamer = Streamer(
-                state, settings,
-                lambda s: joints.put(encode(s)),
-                lambda f: cameras[f.camera].put(encode(f)),
-                lambda task: MujocoSceneRenderer(task, args.height, args.width),
-            )  # fmt: skip
-            state.set_word(_Header.READY, 1)
-
-            def done() -> bool:
-                return stop.is_set() or state.closed or os.getppid() != parent
-
-            joint_pump = threading.Thread(
-                target=_pump, args=(streamer.publish_joints, done), name="joints"
-            )
-            joint_pump.start()
-            try:
-                _pump(streamer.render_new, done)  # on this thread: it owns the GL context
-            finally:
-                joint_pump.join()
-                streamer.publish_joints()  # what the loop wrote before closing
-                streamer.close()
+            _serve(session, state, args, done)
     finally:
         state.release()
         shm.close()

@@ -79,3 +79,33 @@ def test_the_robot_stops_with_a_reason_when_its_streamer_dies(router_endpoint) -
     assert robot.returncode != 0
     assert "streamer process exited with code -9" in robot.stderr.read()
     assert python_blocks() <= shm_before
+
+
+def test_sigterm_to_the_whole_group_stops_robot_and_streamer_cleanly(router_endpoint) -> None:
+    """`docker stop` and process managers signal the group: the streamer must outlast the
+    robot's loop, so the robot exits 0 without seeing its streamer gone."""
+    import signal
+    import subprocess
+    import sys
+
+    robot = subprocess.Popen(
+        [sys.executable, "-m", "bivla.cli.main", "robot", "--clock", "realtime"],
+        env=_env(router_endpoint), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
+    )  # fmt: skip
+    try:
+        with open_session(BusSettings(connect=[router_endpoint])) as session:
+            wait_for_token(session, "robot")
+        (streamer,) = streamers(robot.pid)
+        begin = time.monotonic()
+        os.killpg(robot.pid, signal.SIGTERM)
+        robot.wait(5.0)
+        took = time.monotonic() - begin
+    finally:
+        stop(robot)
+    stderr = robot.stderr.read()
+    assert robot.returncode == 0, stderr
+    assert "streamer process exited" not in stderr
+    assert took < 2.0, f"{took:.2f} s to exit"
+    time.sleep(0.5)
+    assert not Path(f"/proc/{streamer}").exists()
