@@ -107,10 +107,18 @@ class RobotClient:
             raise RobotRefused(f"the robot refused {action.value}: {reply.error}", reply.code)
         return reply.status
 
-    def reset(self, task: str, condition: str, seed: int, clear_fault: bool = False) -> RobotStatus:
+    def reset(
+        self,
+        task: str,
+        condition: str,
+        seed: int,
+        clear_fault: bool = False,
+        time_limit: float | None = None,
+    ) -> RobotStatus:
         """Load a scene; with ``clear_fault``, release a latched fault first if there is one
-        (an evaluation continues after an episode that ended in fault)."""
-        request = ControlRequest(task=task, condition=condition, seed=seed)
+        (an evaluation continues after an episode that ended in fault). ``time_limit``: the
+        episode's limit in sim seconds (default: the task's)."""
+        request = ControlRequest(task=task, condition=condition, seed=seed, time_limit=time_limit)
         for _ in range(FAULT_RETRIES):
             try:
                 return self.control(ControlAction.RESET, request)

@@ -175,6 +175,7 @@ class ControlRequest(Message):
 
     Attributes:
         task, condition, seed: for ``reset``: task name, condition name, scene seed (>= 0).
+        time_limit: for ``reset``: episode time limit in sim seconds (> 0; default the task's).
         mode: for ``start``: ``teleop`` (scripted operator) or ``autonomous`` (policy).
         text: for ``set_instruction``: the instruction.
         embedding: for ``set_instruction``: its embedding, ``(D,)``; if absent the robot asks the
@@ -187,6 +188,7 @@ class ControlRequest(Message):
     task: str | None = None
     condition: str | None = None
     seed: int | None = None
+    time_limit: float | None = None
     mode: RobotMode | None = None
     text: str | None = None
     embedding: EmbeddingArray | None = None

@@ -10,6 +10,7 @@ imports zenoh: :mod:`services.controller.transport` supplies the outputs and lin
 from __future__ import annotations
 
 import collections
+import dataclasses
 import logging
 import threading
 import time
@@ -288,6 +289,8 @@ class Robot:
         seed = 0 if request.seed is None else request.seed
         if seed < 0:
             raise RequestError(f"seed must be >= 0, got {seed}")
+        if request.time_limit is not None and not request.time_limit > 0:
+            raise RequestError(f"time_limit must be > 0 s, got {request.time_limit}")
         try:
             scene = load_scene(task, condition, seed, self.timer, previous=self.scene)
         except BivlaError as exc:
@@ -299,9 +302,12 @@ class Robot:
         else:
             self.scene = scene
             self.frames.forget()  # the last frames show the previous scene
+        if request.time_limit is not None:
+            self.scene.info = dataclasses.replace(self.scene.info, time_limit=request.time_limit)
         self.instruction = None
         self._last_mode = None
-        self._event(EventKind.RESET, detail={"task": task, "condition": condition, "seed": seed})
+        detail = {"task": task, "condition": condition, "seed": seed}
+        self._event(EventKind.RESET, detail={**detail, "time_limit": self.scene.info.time_limit})
 
     def _start(self, request: ControlRequest) -> None:
         mode = request.mode or Mode.TELEOP

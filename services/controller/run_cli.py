@@ -32,6 +32,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--instruction", help="instruction text (default: the task's own)")
     parser.add_argument("--port", type=int, default=27900, help="private router port")
     parser.add_argument("--timeout", type=float, default=300.0, help="wall s per episode")
+    parser.add_argument(
+        "--time-limit", type=float, help="sim s per episode (default: the task's, 20)"
+    )
     parser.add_argument("--json", action="store_true", help="print JSON")
     parser.set_defaults(func=run)
 
@@ -76,7 +79,9 @@ def _episodes(session, args: argparse.Namespace, language: bool, say) -> list[An
     with RobotClient(session) as robot:
         for seed in range(args.first_seed, args.first_seed + args.seeds):
             # an episode that ended in fault (its outcome says so) must not stop the others
-            robot.reset(args.task, args.condition, seed, clear_fault=True)
+            robot.reset(
+                args.task, args.condition, seed, clear_fault=True, time_limit=args.time_limit
+            )
             if language:
                 robot.set_instruction(text)
             result = robot.wait(robot.start("autonomous"), args.timeout)

@@ -305,7 +305,12 @@ class TrialRunner:
         )  # fmt: skip
 
     def _reset(self, spec: TrialSpec) -> None:
-        request = ControlRequest(task=self.task.name, condition=spec.condition, seed=spec.seed)
+        request = ControlRequest(
+            task=self.task.name,
+            condition=spec.condition,
+            seed=spec.seed,
+            time_limit=self.time_limit,
+        )
         try:
             self.robot.execute(ControlAction.RESET, request)
         except RequestError as exc:
@@ -314,9 +319,6 @@ class TrialRunner:
             # the previous trial ended in fault: release it, as `bivla run` does
             self.robot.execute(ControlAction.CLEAR_FAULT, ControlRequest())
             self._command(ControlAction.RESET, request)
-        if self.time_limit is not None:
-            scene = self.robot.scene
-            scene.info = dataclasses.replace(scene.info, time_limit=float(self.time_limit))
         embedding, encoder = None, getattr(self.policy, "encoder", None)
         if encoder is not None:
             embedding = embed(encoder, spec.instruction)

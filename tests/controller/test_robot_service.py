@@ -162,6 +162,7 @@ def test_bad_requests_get_reasons_and_change_nothing(robot, bus) -> None:
             ("reset", {"task": "juggling"}, "unknown task"),
             ("reset", {"condition": "sideways"}, "condition"),
             ("reset", {"seed": -3}, "seed"),
+            ("reset", {"time_limit": 0.0}, "time_limit"),
             ("start", {"mode": "hold"}, "teleop or autonomous"),
             ("clear_fault", {}, "not in fault"),
             ("stop", {}, "no episode"),
@@ -172,6 +173,21 @@ def test_bad_requests_get_reasons_and_change_nothing(robot, bus) -> None:
             assert not reply.ok and words in reply.error, (action, reply.error)
             assert reply.status.task == before.task and reply.status.seed == before.seed
             assert reply.status.mode is RobotMode.HOLD
+
+
+def test_a_reset_time_limit_ends_the_episode_in_timeout(robot, bus) -> None:
+    with open_session(bus) as session:
+        watch = Watch(session)
+        try:
+            reset = control(session, "reset", task="two-target", condition="up", seed=2,
+                            time_limit=0.5)  # fmt: skip
+            assert reset.ok, reset.error
+            assert control(session, "start", mode="teleop").ok
+            ended = watch.ended(60.0)
+        finally:
+            watch.close()
+    assert ended.outcome is Outcome.TIMEOUT
+    assert ended.detail["duration"] == pytest.approx(0.5, abs=0.02)
 
 
 def test_estop_latches_until_clear_fault(robot, bus) -> None:
