@@ -140,8 +140,13 @@ def test_liveliness_token_appears_and_disappears_with_its_session(bus: BusSettin
         with open_session(bus) as service_session:
             presence = Presence(service_session, "policy", instance="replica1")
             assert wait_until(lambda: ("bivla/alive/policy/replica1", "SampleKind.PUT") in changes)
-            alive = [str(r.ok.key_expr) for r in watcher.liveliness().get(keys.ALIVE_ALL)]
-            assert alive == ["bivla/alive/policy/replica1"]
+
+            # A liveliness query right after the PUT can still miss the token under load (seen
+            # 2 in 9 full runs here): what a user's `bivla alive` sees within a moment is asserted.
+            def alive() -> list[str]:
+                return [str(r.ok.key_expr) for r in watcher.liveliness().get(keys.ALIVE_ALL)]
+
+            assert wait_until(lambda: alive() == ["bivla/alive/policy/replica1"])
         # the session closed without undeclaring the token: the router drops it
         assert presence.instance == "replica1"
         assert wait_until(lambda: ("bivla/alive/policy/replica1", "SampleKind.DELETE") in changes)
