@@ -25,6 +25,7 @@ from services.recorder.align import AlignedEpisode
 from services.recorder.episode_files import write_episode_files
 from services.recorder.errors import DatasetError, EpisodeError
 from services.recorder.storage import TMP_SUFFIX, check_writable, write_json, write_parquet
+from services.recorder.video import codec_name
 
 log = logging.getLogger(__name__)
 
@@ -200,7 +201,8 @@ class DatasetWriter:
         tasks = self._tasks()
         write_parquet(self.root / layout.TASKS_PATH, tasks_table(tasks))
         total = sum(int(e["length"]) for e in self._episodes)
-        feature_map = layout.features(self._image_sizes()) if self._episodes else {}
+        codec = codec_name(self.codec)
+        feature_map = layout.features(self._image_sizes(), codec) if self._episodes else {}
         write_json(self.root / layout.STATS_PATH, stats.to_jsonable(self._dataset_stats()))
         info = layout.info_json(len(self._episodes), total, len(tasks), feature_map)
         write_json(self.root / layout.INFO_PATH, info)

@@ -37,6 +37,19 @@ def encode_video(
         container.mux(stream.encode(None))
 
 
+def codec_name(encoder: str) -> str:
+    """The codec a PyAV encoder writes (``libx264`` -> ``h264``), as ``info.json`` names it.
+
+    Raises:
+        DatasetError: no such encoder in this PyAV build.
+    """
+    try:
+        codec = av.codec.Codec(encoder, "w")
+    except (ValueError, av.error.FFmpegError) as exc:
+        raise DatasetError(f"PyAV has no video encoder {encoder!r}: {exc}") from exc
+    return getattr(codec, "canonical_name", None) or codec.name
+
+
 def decode_video(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
     """All frames of a video as ``(F, H, W, 3)`` uint8 RGB, resized to ``size = (W, H)``.
 

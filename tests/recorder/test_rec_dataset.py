@@ -184,3 +184,16 @@ def test_disk_full_leaves_the_dataset_unchanged(copy: Path, monkeypatch) -> None
     monkeypatch.undo()
     assert not list(copy.rglob("*.tmp"))
     assert validate(copy).ok and len(Dataset(copy).episodes) == 3
+
+
+def test_info_names_the_codec_the_videos_were_written_with(tmp_path: Path) -> None:
+    from rec_helpers import aligned
+
+    from services.recorder.video import probe_video
+
+    writer = DatasetWriter(tmp_path / "ds", codec="mpeg4")
+    writer.append(aligned(0, CONDITIONS[0], TICKS))
+    info = json.loads((tmp_path / "ds/meta/info.json").read_text())
+    video = tmp_path / "ds/videos/observation.images.overhead/chunk-000/file-000.mp4"
+    assert info["features"]["observation.images.overhead"]["info"]["video.codec"] == "mpeg4"
+    assert probe_video(video)["codec"] == "mpeg4"
