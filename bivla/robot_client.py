@@ -45,6 +45,8 @@ class EpisodeResult:
         episode: its id. outcome: ``success``, ``dropped``, ... (``None``: it never ended).
         phases: phase name -> episode time it was reached, s.
         duration: episode time at the end, s. watchdog: watchdog reasons, in order.
+        detail: the episode-ended event's facts (autonomous: ``chunks``, ``chunk_rtt_median_ms``,
+            ``chunk_rtt_p99_ms``, ``watchdog_holds``, ``failed_requests``).
     """
 
     episode: str
@@ -52,6 +54,7 @@ class EpisodeResult:
     phases: dict[str, float] = field(default_factory=dict)
     duration: float | None = None
     watchdog: list[str] = field(default_factory=list)
+    detail: dict[str, str | int | float | bool] = field(default_factory=dict)
     _start: float | None = None
 
 
@@ -88,6 +91,7 @@ class RobotClient:
             elif event.kind is EventKind.EPISODE_ENDED:
                 result.outcome = event.outcome.value if event.outcome else "unknown"
                 result.duration = float(event.detail.get("duration", 0.0))
+                result.detail = dict(event.detail)
             self._changed.notify_all()
 
     def control(self, action: ControlAction, message: ControlRequest | None = None) -> RobotStatus:

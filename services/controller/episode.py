@@ -98,6 +98,10 @@ class Episode:
     def close(self) -> None:
         """Undo what the episode attached to the loop."""
 
+    def stats(self) -> dict[str, float | int]:
+        """Scalar figures for the episode-ended event (none for a teleop episode)."""
+        return {}
+
 
 class TeleopEpisode(Episode):
     """The scripted operator pushes the leader along the planner's pick-and-place."""
@@ -152,8 +156,22 @@ class AutonomousEpisode(Episode):
         self._failed = False
         self._retry_at = 0.0
         self.watchdog_holds = 0
+        self.round_trips_ms: list[float] = []
         self._stale_reported = False
         executor.reset()
+
+    def stats(self) -> dict[str, float | int]:
+        """Chunks received, their round trip (median, p99, ms; wall clock) and watchdog holds."""
+        rtt = np.asarray(self.round_trips_ms)
+        figures: dict[str, float | int] = {
+            "chunks": len(rtt),
+            "failed_requests": self.failures,
+            "watchdog_holds": self.watchdog_holds,
+        }
+        if len(rtt):
+            figures["chunk_rtt_median_ms"] = round(float(np.median(rtt)), 2)
+            figures["chunk_rtt_p99_ms"] = round(float(np.percentile(rtt, 99)), 2)
+        return figures
 
     def want_request(self) -> Observation | None:
         """The observation to send now, or ``None`` when no chunk is due."""
@@ -164,8 +182,11 @@ class AutonomousEpisode(Episode):
         self.requests += 1
         return self.build(now, self.requests)
 
-    def receive(self, chunk: ActionChunk | None) -> None:
-        """A chunk arrived (``None``: the request failed; try again)."""
+    def receive(self, chunk: ActionChunk | None, round_trip_ms: float | None = None) -> None:
+        """A chunk arrived (``None``: the request failed; try again) ``round_trip_ms`` after
+        its request was sent."""
+        if chunk is not None and round_trip_ms is not None:
+            self.round_trips_ms.append(round_trip_ms)
         if chunk is None:
             # No chunk means no policy to follow: hold at once, retry a little later.
             self.executor.request_failed()

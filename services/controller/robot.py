@@ -110,7 +110,10 @@ class Robot(RobotCommands):
         self.policy_model: str | None = None
         self.last_outcome: Outcome | None = None
         self.instruction: tuple[str, np.ndarray | None, str | None] | None = None
-        self._chunks: collections.deque[tuple[ActionChunk | None, str | None]] = collections.deque()
+        # (chunk or None, error, round trip ms) from the policy link's thread
+        self._chunks: collections.deque[tuple[ActionChunk | None, str | None, float]] = (
+            collections.deque()
+        )
         self._last_mode: Mode | None = None
         self._status: RobotStatus | None = None
         self._frame_every = max(1, round(settings.camera_period_s / 0.001))
@@ -225,24 +228,33 @@ class Robot(RobotCommands):
         elif self.settings.clock == "lockstep":
             self._request_blocking(episode, observation)
         else:
-            self.policy.submit(observation, lambda c, e: self._chunks.append((c, e)))
+            sent = time.perf_counter()
+            self.policy.submit(
+                observation,
+                lambda c, e: self._chunks.append((c, e, (time.perf_counter() - sent) * 1e3)),
+            )
 
     def _request_blocking(self, episode: AutonomousEpisode, observation: Observation) -> None:
+        sent = time.perf_counter()
         try:
             chunk = self.policy.request(observation, self.settings.policy_timeout_s)
         except BivlaError as exc:
             self._receive(episode, None, str(exc))
             return
-        self._receive(episode, chunk, None)
+        self._receive(episode, chunk, None, (time.perf_counter() - sent) * 1e3)
 
     def _receive(
-        self, episode: AutonomousEpisode, chunk: ActionChunk | None, error: str | None
+        self,
+        episode: AutonomousEpisode,
+        chunk: ActionChunk | None,
+        error: str | None,
+        round_trip_ms: float | None = None,
     ) -> None:
         if chunk is None:
             log.warning("policy request failed: %s", error)
         else:
             self.policy_model = chunk.model_id
-        episode.receive(chunk)
+        episode.receive(chunk, round_trip_ms)
 
     def build_observation(self, now: float, seq: int) -> Observation:
         """The policy's view now: follower state, latest frames, instruction embedding."""
@@ -276,7 +288,11 @@ class Robot(RobotCommands):
             episode=episode.info.id,
             outcome=outcome,
             reason=reason,
-            detail={**episode.info.detail(), "duration": round(episode.now(), 3)},
+            detail={
+                **episode.info.detail(),
+                "duration": round(episode.now(), 3),
+                **episode.stats(),
+            },
         )
         self._publish_status()
 

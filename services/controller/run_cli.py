@@ -116,17 +116,47 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+CHUNK_FIGURES = ("chunks", "chunk_rtt_median_ms", "chunk_rtt_p99_ms", "watchdog_holds",
+                 "failed_requests")  # fmt: skip
+
+
+def _chunk_figures(detail: dict[str, Any]) -> dict[str, Any]:
+    """The robot's per-episode chunk figures (round trip in wall ms, holds)."""
+    return {k: detail[k] for k in CHUNK_FIGURES if k in detail}
+
+
+def chunk_summary(results: list[Any]) -> dict[str, Any]:
+    """Over episodes: chunks, median of the per-episode median round trips, worst p99, holds."""
+    import numpy as np
+
+    figures = [_chunk_figures(r.detail) for r in results]
+    medians = [f["chunk_rtt_median_ms"] for f in figures if "chunk_rtt_median_ms" in f]
+    p99s = [f["chunk_rtt_p99_ms"] for f in figures if "chunk_rtt_p99_ms" in f]
+    return {
+        "chunks": sum(f.get("chunks", 0) for f in figures),
+        "rtt_median_of_medians_ms": float(np.median(medians)) if medians else None,
+        "rtt_worst_p99_ms": max(p99s) if p99s else None,
+        "watchdog_holds": sum(f.get("watchdog_holds", 0) for f in figures),
+    }
+
+
 def _report(args: argparse.Namespace, results: list[Any]) -> None:
     episodes = [
         {"seed": r.seed, "outcome": r.outcome, "phases": r.phases, "duration": r.duration,
-         "watchdog": r.watchdog}
+         "watchdog": r.watchdog, "chunks": _chunk_figures(r.detail)}
         for r in results
     ]  # fmt: skip
     report = {"task": args.task, "condition": args.condition, "clock": args.clock,
               "policy": str(args.policy) if args.policy else "running services",
-              "rates": summary(results), "episodes": episodes}  # fmt: skip
+              "rates": summary(results), "chunks": chunk_summary(results),
+              "episodes": episodes}  # fmt: skip
     if args.json:
         print(json.dumps(report, indent=2))
         return
     rates = "  ".join(f"{k} {100 * v:.0f}%" for k, v in report["rates"].items())
     print(f"{args.task} {args.condition}: {rates}  ({len(results)} episodes)")
+    c = report["chunks"]
+    if c["chunks"]:
+        print(f"  chunks {c['chunks']}, round trip median {c['rtt_median_of_medians_ms']:.1f} ms "
+              f"(worst episode p99 {c['rtt_worst_p99_ms']:.1f} ms), watchdog holds "
+              f"{c['watchdog_holds']}")  # fmt: skip

@@ -215,6 +215,10 @@ def test_autonomous_replay_of_the_same_seed_succeeds(robot, bus, router_endpoint
             ended = watch.ended()
             watch.close()
         assert ended.outcome is Outcome.SUCCESS, ended
+        # the episode's chunk figures: about one chunk per requery period, real round trips
+        assert ended.detail["chunks"] >= ended.detail["duration"] / 0.5
+        assert 0 < ended.detail["chunk_rtt_median_ms"] <= ended.detail["chunk_rtt_p99_ms"]
+        assert ended.detail["watchdog_holds"] == 0 and ended.detail["failed_requests"] == 0
     finally:
         stop(policy)
 

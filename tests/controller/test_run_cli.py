@@ -1,0 +1,27 @@
+"""`bivla run`'s report: per-phase rates and the robot's per-episode chunk figures."""
+
+from __future__ import annotations
+
+from bivla.robot_client import EpisodeResult
+from services.controller.run_cli import chunk_summary, summary
+
+
+def result(outcome: str, phases: dict[str, float], **detail) -> EpisodeResult:
+    return EpisodeResult("e", outcome=outcome, phases=phases, detail=detail)
+
+
+def test_rates_and_chunk_figures_over_episodes() -> None:
+    results = [
+        result("success", {"pick": 1, "move": 2, "place": 3}, chunks=40,
+               chunk_rtt_median_ms=50.0, chunk_rtt_p99_ms=90.0, watchdog_holds=0),
+        result("dropped", {"pick": 1}, chunks=30, chunk_rtt_median_ms=70.0,
+               chunk_rtt_p99_ms=400.0, watchdog_holds=2),
+        result("fault", {}, chunks=0, watchdog_holds=1),  # no chunk arrived: no round trip
+    ]  # fmt: skip
+    assert summary(results) == {"pick": 2 / 3, "move": 1 / 3, "place": 1 / 3, "overall": 1 / 3}
+    assert chunk_summary(results) == {
+        "chunks": 70,
+        "rtt_median_of_medians_ms": 60.0,
+        "rtt_worst_p99_ms": 400.0,
+        "watchdog_holds": 3,
+    }
