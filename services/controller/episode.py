@@ -178,7 +178,7 @@ class AutonomousEpisode(Episode):
         now = self.now()
         if now < self._retry_at or not self.executor.needs_request(now):
             return None
-        self.executor.mark_requested()
+        self.executor.mark_requested(now)
         self.requests += 1
         return self.build(now, self.requests)
 
@@ -208,11 +208,12 @@ class AutonomousEpisode(Episode):
             if stale and not self._stale_reported:
                 self._stale_reported = True
                 self.watchdog_holds += 1
-                why = (
-                    "the policy request failed"
-                    if self._failed
-                    else (f"no fresh action chunk within {self.stale_timeout_s:g} s")
-                )
+                if self._failed:
+                    why = "the policy request failed"
+                elif starved:
+                    why = f"no action chunk within {self.stale_timeout_s:g} s of the start"
+                else:
+                    why = self.executor.stale_reason(now)
                 progress.watchdog = f"{why} (t={now:.3f} s): holding the follower"
             return
         self._stale_reported = False

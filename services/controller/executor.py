@@ -6,7 +6,9 @@ row is a leader state ``(3, 5)`` (angle, velocity, torque). The executor
 
 * keeps the rows of the latest chunks on a grid of 100 Hz slots,
 * interpolates linearly between slots to give the reference at any 1 kHz tick,
-* says when to ask for the next chunk (fewer than ``requery_s`` of future targets left),
+* says when to ask for the next chunk: fewer than ``requery_s`` of future targets left, or
+  fewer than ``latency_factor`` times the slowest recent round trip (in sim time: zero in
+  lockstep, so there only ``requery_s`` counts), so a slow policy is asked early enough,
 * optionally merges overlapping chunks with ACT's temporal ensembling (weights
   ``exp(-m * i)``, ``i = 0`` for the oldest prediction of a slot, as in ACT),
 * reports itself stale when no fresh chunk arrived for ``stale_timeout_s`` or the targets ran
@@ -15,6 +17,7 @@ row is a leader state ``(3, 5)`` (angle, velocity, torque). The executor
 
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import dataclass
 
@@ -34,20 +37,29 @@ class ExecutorConfig:
         stale_timeout_s: no chunk for this long (s) while running -> stale (hold).
         ensemble: merge overlapping chunks with temporal ensembling (else newest chunk wins).
         ensemble_m: ACT's ``m`` in ``exp(-m * i)``; larger trusts older predictions more.
+        latency_factor: also ask when fewer than this many times the slowest of the last
+            :data:`LATENCY_WINDOW` round trips (request -> chunk, sim s) of targets are left
+            (capped at the chunk's length). 0 turns it off.
     """
 
     requery_s: float = 0.2
     stale_timeout_s: float = 1.0
     ensemble: bool = False
     ensemble_m: float = 0.01
+    latency_factor: float = 1.5
 
     def validate(self) -> ExecutorConfig:
         for name in ("requery_s", "stale_timeout_s"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"executor {name}={getattr(self, name)!r}: must be > 0 s")
-        if self.ensemble_m < 0:
-            raise ConfigError(f"executor ensemble_m={self.ensemble_m!r}: must be >= 0")
+        for name in ("ensemble_m", "latency_factor"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"executor {name}={getattr(self, name)!r}: must be >= 0")
         return self
+
+
+LATENCY_WINDOW = 10
+"""Round trips remembered for the latency-aware re-query."""
 
 
 class ChunkExecutor:
@@ -60,6 +72,8 @@ class ChunkExecutor:
         self._last_arrival: float | None = None
         self._in_flight: bool = False
         self._chunk_s: float | None = None
+        self._requested_at: float | None = None
+        self._latencies: collections.deque[float] = collections.deque(maxlen=LATENCY_WINDOW)
         self.chunks_received = 0
 
     def reset(self) -> None:
@@ -70,9 +84,11 @@ class ChunkExecutor:
     def in_flight(self) -> bool:
         return self._in_flight
 
-    def mark_requested(self) -> None:
-        """A request was sent; no other until its chunk (or :meth:`request_failed`) arrives."""
+    def mark_requested(self, now: float | None = None) -> None:
+        """A request was sent at ``now`` (s); no other until its chunk (or
+        :meth:`request_failed`) arrives."""
         self._in_flight = True
+        self._requested_at = now
 
     def request_failed(self) -> None:
         self._in_flight = False
@@ -94,6 +110,8 @@ class ChunkExecutor:
         for i, row in enumerate(actions):
             self._slots.setdefault(first + i, []).append(row.reshape(3, N_JOINTS))
         self._drop_old(now)
+        if self._in_flight and self._requested_at is not None:
+            self._latencies.append(max(0.0, now - self._requested_at))
         self._last_arrival = now
         self._in_flight = False
         self._chunk_s = len(actions) * dt
@@ -115,7 +133,15 @@ class ChunkExecutor:
         threshold = self.config.requery_s
         if self._chunk_s is not None:
             threshold = min(threshold, 0.5 * self._chunk_s)
+            if self._latencies:
+                slowest = self.config.latency_factor * max(self._latencies)
+                threshold = max(threshold, min(slowest, self._chunk_s))
         return not self._in_flight and self.remaining_s(now) < threshold
+
+    @property
+    def latencies(self) -> tuple[float, ...]:
+        """The last round trips, request -> chunk, in sim s (0 in lockstep)."""
+        return tuple(self._latencies)
 
     def is_stale(self, now: float) -> bool:
         """True when the targets ran out or no chunk arrived within the stale timeout."""
@@ -123,6 +149,13 @@ class ChunkExecutor:
             return False
         timed_out = now - self._last_arrival > self.config.stale_timeout_s
         return timed_out or self.remaining_s(now) <= 0.0
+
+    def stale_reason(self, now: float) -> str:
+        """Why :meth:`is_stale` is true at ``now`` (for the watchdog event)."""
+        timeout = self.config.stale_timeout_s
+        if self._last_arrival is not None and now - self._last_arrival > timeout:
+            return f"no fresh action chunk within {self.config.stale_timeout_s:g} s"
+        return "the targets ran out before the next chunk arrived"
 
     def reference(self, now: float) -> np.ndarray | None:
         """The leader reference ``(3, 5)`` at ``now`` (linear between 100 Hz slots), or ``None``

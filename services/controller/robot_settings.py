@@ -28,7 +28,7 @@ class RobotSettings(BaseSettings):
         camera_width, camera_height: published image size, px (native 640x360).
         camera_encoding: ``jpeg`` or ``raw`` RGB. jpeg_quality: 1..100.
         camera_period_s: camera period in sim time, s (0.01 = 100 Hz).
-        requery_s, stale_timeout_s, ensemble, ensemble_m: the chunk executor (see
+        requery_s, stale_timeout_s, ensemble, ensemble_m, latency_factor: the chunk executor (see
             :class:`~services.controller.executor.ExecutorConfig`).
         policy_timeout_s: wall time a lockstep episode waits for a chunk before the watchdog
             holds the follower, s.
@@ -60,6 +60,7 @@ class RobotSettings(BaseSettings):
     stale_timeout_s: float = Field(1.0, gt=0)
     ensemble: bool = False
     ensemble_m: float = Field(0.01, ge=0)
+    latency_factor: float = Field(1.5, ge=0)
     policy_timeout_s: float = Field(2.0, gt=0)
     language_timeout_s: float = Field(2.0, gt=0)
     spin_ms: float = Field(1.0, ge=0, le=1.0)
@@ -89,4 +90,5 @@ class RobotSettings(BaseSettings):
             stale_timeout_s=self.stale_timeout_s,
             ensemble=self.ensemble,
             ensemble_m=self.ensemble_m,
+            latency_factor=self.latency_factor,
         )

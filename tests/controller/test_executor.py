@@ -108,3 +108,38 @@ def test_short_chunks_are_requested_at_half_their_length_not_every_tick() -> Non
     executor.add_chunk(0.0, DT, ramp(0.0, 5), now=0.0)  # 50 ms of targets
     assert not executor.needs_request(0.02)  # 30 ms left: more than half a chunk
     assert executor.needs_request(0.03)  # 20 ms left
+
+
+def test_a_slow_policy_is_asked_early_enough_to_absorb_its_round_trip() -> None:
+    """Realtime: requested at t=0, the chunk came 0.3 s later (sim time). With 0.5 s chunks,
+    waiting for 0.2 s left would run dry; the executor asks with 1.5 x 0.3 s left instead."""
+    executor = ChunkExecutor(ExecutorConfig(requery_s=0.2, latency_factor=1.5))
+    executor.mark_requested(0.0)
+    executor.add_chunk(0.0, DT, ramp(0.0, 50), now=0.3)  # targets up to 0.50 s
+    assert executor.latencies == pytest.approx((0.3,))
+    assert not executor.needs_request(0.04)  # 0.46 s left > 0.45 s
+    assert executor.needs_request(0.06)  # 0.44 s left
+
+
+def test_in_lockstep_the_round_trip_is_zero_and_changes_nothing() -> None:
+    executor = ChunkExecutor(ExecutorConfig(requery_s=0.2))
+    executor.mark_requested(0.0)
+    executor.add_chunk(0.0, DT, ramp(0.0, 50), now=0.0)
+    assert executor.latencies == (0.0,)
+    assert not executor.needs_request(0.29) and executor.needs_request(0.31)
+
+
+def test_the_latency_margin_never_exceeds_a_chunk() -> None:
+    executor = ChunkExecutor(ExecutorConfig(requery_s=0.2, latency_factor=1.5))
+    executor.mark_requested(0.0)
+    executor.add_chunk(0.0, DT, ramp(0.0, 50), now=0.45)  # 0.675 s margin > 0.5 s chunk
+    assert executor.needs_request(0.46)  # asks at once, as often as the policy answers
+    executor.mark_requested(0.46)
+    assert not executor.needs_request(0.47)  # but never with one in flight
+
+
+def test_the_stale_reason_says_which_way_the_chunks_were_late() -> None:
+    executor = ChunkExecutor(ExecutorConfig(stale_timeout_s=1.0))
+    executor.add_chunk(0.0, DT, ramp(0.0, 50), now=0.0)
+    assert executor.is_stale(0.6) and "ran out" in executor.stale_reason(0.6)
+    assert "within 1 s" in executor.stale_reason(1.2)
