@@ -46,6 +46,9 @@ class EpisodeIn(BaseModel):
     task: str = Field(description="two-target, two-source or three-ball", max_length=64)
     condition: str = Field(description="up or down", max_length=64)
     seed: int = Field(0, ge=0, le=SEED_MAX, description="scene randomisation seed")
+    time_limit: float | None = Field(
+        None, gt=0, le=600, description="episode time limit, sim s (default: the task's)"
+    )
     mode: Literal["teleop", "autonomous"] = "teleop"
     robot: str | None = Field(None, max_length=64)
     instruction: str | None = Field(

@@ -64,7 +64,9 @@ def start_episode(context: Context, robot: str, body: EpisodeIn) -> ControlOut:
     if body.mode == "autonomous":
         require_alive(context, "policy")
     embedded = None if body.instruction is None else _embed(context, body.instruction)
-    reset = ControlRequest(task=body.task, condition=body.condition, seed=body.seed)
+    reset = ControlRequest(
+        task=body.task, condition=body.condition, seed=body.seed, time_limit=body.time_limit
+    )
     bridge.control(robot, ControlAction.RESET, reset)
     instruction = None
     if embedded is not None and body.instruction is not None:

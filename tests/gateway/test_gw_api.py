@@ -78,6 +78,7 @@ BAD_REQUESTS = [
     ("/episodes", {"task": "two-target", "condition": "up", "robot": "a/b"}, 422, "unknown robot"),
     ("/episodes", {"task": "two-target", "condition": "up", "instruction": ""}, 422, "empty"),
     ("/episodes", {"condition": "up"}, 422, "task"),
+    ("/episodes", {"task": "two-target", "condition": "up", "time_limit": 0}, 422, "greater"),
     ("/episodes/stop", {"robot": "omx9"}, 422, "unknown robot"),
     ("/estop", {"robot": "omx9"}, 422, "unknown robot"),
     ("/estop", {"robot": 3}, 422, "string"),
@@ -187,6 +188,18 @@ def test_sse_delivers_the_phase_events_of_an_episode(network) -> None:
     assert reader.named("episode_started")[0]["detail"]["instruction"] == "put ball upward"
     delays = [received - data["wall_time"] for _, data, received in reader.events]
     assert 0 <= float(np.median(delays)) < 0.5
+
+
+def test_an_episode_time_limit_ends_it_in_timeout(network) -> None:
+    url, _ = network
+    reader = SseReader(f"{url}/events")
+    body = {"task": "two-source", "condition": "up", "seed": 4, "time_limit": 0.4}
+    reply = post(url, "/episodes", body)
+    assert reply.status_code == 200, reply.text
+    wait_until(lambda: reader.named("episode_ended"), 60, "episode_ended over SSE")
+    reader.close()
+    ended = reader.named("episode_ended")[0]
+    assert ended["outcome"] == "timeout" and abs(ended["detail"]["duration"] - 0.4) < 0.02
 
 
 def test_status_shows_services_and_the_robot(network) -> None:
