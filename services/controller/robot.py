@@ -110,10 +110,10 @@ class Robot(RobotCommands):
         self.policy_model: str | None = None
         self.last_outcome: Outcome | None = None
         self.instruction: tuple[str, np.ndarray | None, str | None] | None = None
-        # (chunk or None, error, round trip ms) from the policy link's thread
-        self._chunks: collections.deque[tuple[ActionChunk | None, str | None, float]] = (
-            collections.deque()
-        )
+        # (episode asked for, chunk or None, error, round trip ms) from the policy link's thread
+        self._chunks: collections.deque[
+            tuple[AutonomousEpisode, ActionChunk | None, str | None, float]
+        ] = collections.deque()
         self._last_mode: Mode | None = None
         self._status: RobotStatus | None = None
         self._frame_every = max(1, round(settings.camera_period_s / 0.001))
@@ -214,7 +214,9 @@ class Robot(RobotCommands):
     # -- autonomous -------------------------------------------------------------------------
     def _feed_executor(self, episode: AutonomousEpisode) -> None:
         while self._chunks:
-            self._receive(episode, *self._chunks.popleft())
+            asked_by, *reply = self._chunks.popleft()
+            if asked_by is episode:  # a late reply to an earlier episode is dropped
+                self._receive(episode, *reply)
         if len(self.frames.latest()) < 2:
             # A new scene's render thread has not drawn yet (realtime): ask on a later tick.
             self.frames.capture(episode.info.id)
@@ -231,7 +233,9 @@ class Robot(RobotCommands):
             sent = time.perf_counter()
             self.policy.submit(
                 observation,
-                lambda c, e: self._chunks.append((c, e, (time.perf_counter() - sent) * 1e3)),
+                lambda c, e: self._chunks.append(
+                    (episode, c, e, (time.perf_counter() - sent) * 1e3)
+                ),
             )
 
     def _request_blocking(self, episode: AutonomousEpisode, observation: Observation) -> None:
