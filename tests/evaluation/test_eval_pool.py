@@ -101,7 +101,7 @@ def test_ctrl_c_stops_the_workers_and_keeps_the_finished_trials(
             "--task",
             "two-target",
             "--trials",
-            "200",
+            "5000",  # far more than can finish before the SIGINT lands
             "--workers",
             "2",
             "--time-limit",
@@ -127,7 +127,7 @@ def test_ctrl_c_stops_the_workers_and_keeps_the_finished_trials(
     assert process.returncode == 130, process.stderr.read()  # type: ignore[union-attr]
     report = json.loads((out / "eval.json").read_text())
     check_report(report)
-    assert report["complete"] is False and 2 <= report["overall"]["n"] < 400
+    assert report["complete"] is False and 2 <= report["overall"]["n"] < 10_000
     deadline = time.monotonic() + 5
     while _workers_of(tiny_bi_act) and time.monotonic() < deadline:
         time.sleep(0.1)

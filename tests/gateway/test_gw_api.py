@@ -156,14 +156,22 @@ def test_instruction_reaches_the_robot_and_the_language_service(network) -> None
                 if isinstance(m, InstructionEmbedding) and m.instruction_id == body["id"]
             ]
 
+        def published() -> list[Instruction]:
+            return [m for m in heard if isinstance(m, Instruction)]
+
+        def robot_events() -> list[Event]:
+            return [m for m in heard if isinstance(m, Event) and m.kind.value == "instruction"]
+
+        # three messages on three paths: their order of arrival is not defined
         embedding = wait_until(embedded, 10, "the language service's embedding")[0]
+        wait_until(published, 10, "the gateway's instruction")
+        wait_until(robot_events, 10, "the robot's instruction event")
+        time.sleep(0.2)  # a duplicate would arrive about now
         for sub in subs:
             sub.close()
     assert embedding.encoder == "minilm" and np.isclose(np.linalg.norm(embedding.vector), 1.0)
-    published = [m for m in heard if isinstance(m, Instruction)]
-    assert [(m.id, m.text) for m in published] == [(body["id"], "put ball downward")]
-    robot_events = [m for m in heard if isinstance(m, Event) and m.kind.value == "instruction"]
-    assert robot_events and robot_events[0].detail["id"] == body["id"]
+    assert [(m.id, m.text) for m in published()] == [(body["id"], "put ball downward")]
+    assert robot_events()[0].detail["id"] == body["id"]
     status = robot_status(url)
     assert (status["instruction"], status["encoder"]) == ("put ball downward", "minilm")
 
