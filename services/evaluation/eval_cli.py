@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -58,7 +59,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def interruptible() -> None:
+    """Ctrl-C raises ``KeyboardInterrupt`` even when this process was started with SIGINT
+    ignored (a shell's background job, some CI runners): Python only installs its handler when
+    SIGINT is not ignored at start, and the evaluation's clean stop depends on it."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def run(args: argparse.Namespace) -> int:
+    interruptible()
     swap = "-swap" if args.instruction_swap else ""
     out = args.out or Path("runs") / "eval" / f"{args.policy.name}-{args.task}{swap}"
     to_stdout = args.json is not None and str(args.json) == "-"

@@ -63,8 +63,10 @@ def settings_from(args: argparse.Namespace) -> Settings:
 
 
 def run(args: argparse.Namespace) -> int:
+    from services.evaluation.eval_cli import interruptible
     from services.evaluation.reproduce import Options, Reproduction
 
+    interruptible()
     settings = settings_from(args)
     out = args.out or Path("runs/reproduce-quick" if args.quick else "runs/reproduce")
     results = args.results or (out / "results.md" if args.quick else Path("docs/results.md"))
