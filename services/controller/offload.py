@@ -146,15 +146,6 @@ class SharedFrameSource:
         """The scene was reset: frames taken before now no longer show it."""
         self._first = self._seq
 
-    def wait_for(self, seq: int, timeout: float) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            frames = self.latest()
-            if len(frames) == len(CAMERAS) and all(f.seq >= seq for f in frames.values()):
-                return True
-            time.sleep(0.0005)
-        return False
-
     def close(self) -> None:
         """Nothing to release: the streamer process outlives scenes."""
 
