@@ -33,7 +33,8 @@ class ExecutorConfig:
 
     Attributes:
         requery_s: ask for the next chunk when less than this many seconds of targets are left
-            (at most half a chunk: a policy with short chunks is not asked every tick).
+            (at most :data:`MAX_REQUERY_FRACTION` of a chunk: a policy with short chunks is not
+            asked every tick).
         stale_timeout_s: no chunk for this long (s) while running -> stale (hold).
         ensemble: merge overlapping chunks with temporal ensembling (else newest chunk wins).
         ensemble_m: ACT's ``m`` in ``exp(-m * i)``; larger trusts older predictions more.
@@ -60,6 +61,9 @@ class ExecutorConfig:
 
 LATENCY_WINDOW = 10
 """Round trips remembered for the latency-aware re-query."""
+MAX_REQUERY_FRACTION = 0.8
+"""``requery_s`` is capped at this share of the last chunk's length: 0.5 s chunks can be
+re-asked every 0.1 s (what temporal ensembling needs), never every tick."""
 
 
 class ChunkExecutor:
@@ -132,7 +136,7 @@ class ChunkExecutor:
         """True when a chunk should be requested now (none in flight, few targets left)."""
         threshold = self.config.requery_s
         if self._chunk_s is not None:
-            threshold = min(threshold, 0.5 * self._chunk_s)
+            threshold = min(threshold, MAX_REQUERY_FRACTION * self._chunk_s)
             if self._latencies:
                 slowest = self.config.latency_factor * max(self._latencies)
                 threshold = max(threshold, min(slowest, self._chunk_s))

@@ -56,7 +56,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="where the JSON report goes (default OUT_DIR/eval.json; - for stdout)",
     )
     p.add_argument("--method", default=None, help="method name in the table (default: model id)")
+    p.add_argument("--requery-s", type=float, default=None, metavar="S",
+                   help="ask for the next chunk when fewer than S sim seconds of targets are "
+                   "left (default: BIVLA_ROBOT_REQUERY_S or the robot's)")  # fmt: skip
+    p.add_argument("--ensemble", action=argparse.BooleanOptionalAction, default=None,
+                   help="ACT temporal ensembling of overlapping chunks (default: "
+                   "BIVLA_ROBOT_ENSEMBLE or the robot's)")  # fmt: skip
     p.set_defaults(func=run)
+
+
+def executor_overrides(args: argparse.Namespace) -> dict[str, object]:
+    """The chunk-executor settings given on the command line (unset ones left out)."""
+    given = {"requery_s": args.requery_s, "ensemble": args.ensemble}
+    return {name: value for name, value in given.items() if value is not None}
 
 
 def interruptible() -> None:
@@ -84,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
         device=args.device,
         json_path=None if to_stdout else args.json,
         method=args.method,
+        executor=executor_overrides(args),
     )
     report = evaluate(config)
     if to_stdout:

@@ -13,13 +13,19 @@ import json
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from services.evaluation.pool import PoolResult, run_trials
 from services.evaluation.report import ReportInputs, build_report, report_markdown
-from services.evaluation.trial import EvaluationError, TrialResult, TrialSpec
+from services.evaluation.trial import (
+    EvaluationError,
+    TrialResult,
+    TrialSpec,
+    executor_report,
+    robot_settings,
+)
 from services.evaluation.worker import Job, describe
 
 
@@ -34,6 +40,9 @@ class EvalConfig:
         time_limit: sim seconds per trial (``None``: the task's, 20 s). videos: trials per
             condition to film. device: torch device. json_path: the report's path (default
             ``out/eval.json``). method: the table's method label (default: the model id).
+        executor: the robot's chunk-executor settings to use (``requery_s``, ``ensemble``,
+            ``ensemble_m``; unset ones: ``BIVLA_ROBOT_*`` or the defaults). The values in
+            force are reported under ``settings.executor``.
     """
 
     policy: Path
@@ -48,6 +57,7 @@ class EvalConfig:
     device: str = "cpu"
     json_path: Path | None = None
     method: str | None = None
+    executor: dict[str, Any] = field(default_factory=dict)
 
 
 def plan_trials(config: EvalConfig) -> tuple[list[TrialSpec], dict[str, str]]:
@@ -131,8 +141,10 @@ def evaluate(config: EvalConfig, say: Callable[[str], None] | None = None) -> di
     say = say or (lambda line: print(line, file=sys.stderr, flush=True))
     info = policy_info(config.policy)
     specs, instructions = plan_trials(config)
+    settings = _settings(config)  # checks the executor settings before any worker starts
     config.out.mkdir(parents=True, exist_ok=True)
-    job = Job(str(config.policy), config.task, [], config.time_limit, config.device)
+    job = Job(str(config.policy), config.task, [], config.time_limit, config.device,
+              executor=dict(config.executor))  # fmt: skip
     begin, done = time.perf_counter(), [0]
 
     def on_result(result: TrialResult, worker: int) -> None:
@@ -143,7 +155,7 @@ def evaluate(config: EvalConfig, say: Callable[[str], None] | None = None) -> di
     _say_problems(pool, len(specs), say)
     report = build_report(ReportInputs(
         policy=info, task=config.task, conditions=list(instructions), instructions=instructions,
-        instruction_swap=config.instruction_swap, settings=_settings(config),
+        instruction_swap=config.instruction_swap, settings=settings,
         results=pool.results, planned=len(specs), wall_time_s=time.perf_counter() - begin,
         failures=[f.to_json() for f in pool.failures],
         videos=sorted(r.video for r in pool.results if r.video),
@@ -164,7 +176,9 @@ def _say_problems(pool: PoolResult, planned: int, say: Callable[[str], None]) ->
 def _settings(config: EvalConfig) -> dict[str, Any]:
     from services.simulator.tasks import make_task
 
-    limit = config.time_limit or make_task(config.task).time_limit
+    task = make_task(config.task)
+    robot = robot_settings(config.task, task.conditions[0], config.executor)
+    limit = config.time_limit or task.time_limit
     return {
         "trials_per_condition": config.trials,
         "seed": config.seed,
@@ -173,6 +187,7 @@ def _settings(config: EvalConfig) -> dict[str, Any]:
         "clock": "lockstep",
         "device": config.device,
         "videos_per_condition": config.videos,
+        "executor": executor_report(robot),
     }
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import collections
 import ctypes
+import dataclasses
 import json
 import os
 import queue
@@ -87,7 +88,7 @@ def _in_process(job: Job, specs: Sequence[TrialSpec], on_result: OnResult) -> Po
         pool.results.append(result)
         on_result(result, 0)
 
-    local = Job(job.policy, job.task, list(specs), job.time_limit, job.device, job.threads)
+    local = dataclasses.replace(job, trials=list(specs))
     try:
         run_job(local, emit)
     except KeyboardInterrupt:
@@ -178,15 +179,7 @@ class _Pool:
         workers: list[_Worker] = []
         try:
             for number, share in enumerate(self.shares):
-                job = Job(
-                    self.job.policy,
-                    self.job.task,
-                    share,
-                    self.job.time_limit,
-                    self.job.device,
-                    1,
-                    number,
-                )
+                job = dataclasses.replace(self.job, trials=share, threads=1, worker=number)
                 workers.append(_Worker(number, job, self.lines))
             self._collect(workers)
         except KeyboardInterrupt:

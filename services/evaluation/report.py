@@ -5,7 +5,9 @@ against it. Keys:
 
 * ``schema``: ``"bivla-eval/1"``; ``task``; ``conditions`` (in order); ``instruction_swap``.
 * ``policy``: ``{"path", "model_id", "variant", "encoder"}``.
-* ``settings``: ``{"trials_per_condition", "seed", "workers", "time_limit_s", "clock", "device"}``.
+* ``settings``: ``{"trials_per_condition", "seed", "workers", "time_limit_s", "clock", "device",
+  "videos_per_condition", "executor"}``; ``executor``: the robot's chunk-executor settings in
+  force (``requery_s``, ``ensemble``, ``ensemble_m``, ``latency_factor``).
 * ``per_condition``: condition -> ``{"n", "instruction", "pick", "move", "place", "overall",
   "instructed_target", "outcomes"}``; each rate is ``{"rate", "ci95": [lo, hi], "count"}``
   (fractions, Wilson 95 %). ``instructed_target``: the ball ended in the target of the

@@ -238,6 +238,37 @@ def embed(encoder: str, text: str) -> np.ndarray:
     return np.asarray(_ENCODERS[encoder].encode([text])[0], dtype=np.float32)
 
 
+EXECUTOR_FIELDS: Final = ("requery_s", "ensemble", "ensemble_m", "latency_factor")
+"""The robot's chunk-executor settings an evaluation reports (and may set)."""
+
+
+def robot_settings(task: str, condition: str, executor: dict[str, Any] | None = None) -> Any:
+    """The evaluation robot's :class:`RobotSettings`: ``lockstep``, ``task``/``condition``,
+    seed 0, ``executor`` overrides on top of ``BIVLA_ROBOT_*`` and the defaults.
+
+    Raises:
+        EvaluationError: an executor field that does not exist or has a bad value.
+    """
+    from pydantic import ValidationError
+
+    from services.controller.robot_settings import RobotSettings
+
+    unknown = sorted(set(executor or {}) - set(EXECUTOR_FIELDS))
+    if unknown:
+        raise EvaluationError(f"unknown executor settings {unknown}; known: {EXECUTOR_FIELDS}")
+    try:
+        return RobotSettings(
+            clock="lockstep", task=task, condition=condition, seed=0, **(executor or {})
+        )
+    except ValidationError as exc:
+        raise EvaluationError(f"bad executor settings {executor}: {exc}") from exc
+
+
+def executor_report(settings: Any) -> dict[str, Any]:
+    """The executor fields of a :class:`RobotSettings`, for the report."""
+    return {name: getattr(settings, name) for name in EXECUTOR_FIELDS}
+
+
 class TrialRunner:
     """Runs trials of one task with one policy, reusing one robot (and its workcell).
 
@@ -245,7 +276,8 @@ class TrialRunner:
         policy: checkpoint folder, or a loaded policy (anything with ``predict(observation)
             -> ActionChunk`` and ``encoder``, e.g. the replay policy). task: task name.
         time_limit: sim seconds per trial (``None``: the task's own). device, threads: torch
-            device and CPU threads (when loading a checkpoint).
+            device and CPU threads (when loading a checkpoint). executor: chunk-executor
+            settings for the robot (:class:`RobotSettings` field names, e.g. ``requery_s``).
     """
 
     def __init__(
@@ -255,9 +287,9 @@ class TrialRunner:
         time_limit: float | None = None,
         device: str = "cpu",
         threads: int = 1,
+        executor: dict[str, Any] | None = None,
     ) -> None:
         from services.controller.robot import Robot
-        from services.controller.robot_settings import RobotSettings
         from services.policy.inference import Policy
         from services.simulator.tasks import make_task
 
@@ -268,7 +300,7 @@ class TrialRunner:
         self.link = LocalPolicyLink(self.policy)
         self.recorder = TrialRecorder()
         first = self.task.conditions[0]
-        settings = RobotSettings(clock="lockstep", task=task, condition=first, seed=0)
+        settings = robot_settings(task, first, executor)
         self.robot = Robot(settings, self.recorder, self.link)
 
     def run(self, spec: TrialSpec) -> TrialResult:

@@ -31,6 +31,9 @@ class Job:
     Attributes:
         time_limit: sim seconds per trial (``None``: the task's own). device: torch device.
         threads: torch CPU threads. worker: this worker's number (for messages).
+        executor: chunk-executor settings given to the robot (``requery_s``, ``ensemble``,
+            ``ensemble_m``, ...: :class:`~services.controller.robot_settings.RobotSettings`
+            field names); the rest come from ``BIVLA_ROBOT_*`` or the defaults.
     """
 
     policy: str
@@ -40,6 +43,7 @@ class Job:
     device: str = "cpu"
     threads: int = 1
     worker: int = 0
+    executor: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -49,6 +53,7 @@ class Job:
             "device": self.device,
             "threads": self.threads,
             "worker": self.worker,
+            "executor": dict(self.executor),
             "trials": [t.to_json() for t in self.trials],
         }
 
@@ -62,6 +67,7 @@ class Job:
             str(data.get("device", "cpu")),
             int(data.get("threads", 1)),
             int(data.get("worker", 0)),
+            dict(data.get("executor", {})),
         )
 
 
@@ -76,7 +82,9 @@ def describe(result: TrialResult) -> str:
 
 def run_job(job: Job, emit: Callable[[TrialResult], None]) -> None:
     """Run every trial of ``job`` in this process, calling ``emit`` after each."""
-    runner = TrialRunner(job.policy, job.task, job.time_limit, job.device, job.threads)
+    runner = TrialRunner(
+        job.policy, job.task, job.time_limit, job.device, job.threads, job.executor
+    )
     try:
         for spec in job.trials:
             emit(runner.run(spec))

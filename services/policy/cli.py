@@ -37,6 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=int, default=3000, help="total optimizer steps")
     p.add_argument("--batch-size", type=int, default=8)
     p.add_argument("--lr", type=float, default=1e-4)
+    p.add_argument("--lr-decay-steps", type=int, default=0, metavar="N",
+                   help="cosine-decay the learning rates over the last N steps")  # fmt: skip
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="auto", help="auto (cuda if present, else cpu), cpu, cuda")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (1: see bench notes)")
@@ -97,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
     train_config = TrainConfig(
         steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
         save_every=args.save_every, device=args.device, threads=args.threads,
+        lr_decay_steps=args.lr_decay_steps,
     )  # fmt: skip
     info = {"roots": [str(d) for d in args.dataset], "tasks": tasks, "samples": len(dataset),
             "episodes": len(dataset.episodes)}  # fmt: skip

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import os
 import time
 from collections.abc import Mapping
@@ -47,6 +48,9 @@ class TrainConfig:
         save_every, log_every: in steps. num_workers: DataLoader workers (0: main process).
         device: ``auto`` (cuda when available, else cpu), ``cpu`` or ``cuda``.
         threads: torch CPU threads.
+        lr_decay_steps: over the last this many steps (of ``steps``) every learning rate falls
+            along a half cosine to ``lr_min_ratio`` times its value (0: constant). Computed from
+            the absolute step, so a resumed run with a larger ``steps`` decays its new tail.
     """
 
     steps: int = 3000
@@ -61,6 +65,25 @@ class TrainConfig:
     num_workers: int = 0
     device: str = "auto"
     threads: int = 1
+    lr_decay_steps: int = 0
+    lr_min_ratio: float = 0.05
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.lr_decay_steps <= self.steps:
+            raise PolicyConfigError(
+                f"lr_decay_steps={self.lr_decay_steps}: must be in [0, steps={self.steps}]"
+            )
+        if not 0.0 <= self.lr_min_ratio <= 1.0:
+            raise PolicyConfigError(f"lr_min_ratio={self.lr_min_ratio}: must be in [0, 1]")
+
+    def lr_scale(self, step: int) -> float:
+        """Multiplier of every base learning rate for optimizer step ``step`` (0-based)."""
+        start = self.steps - self.lr_decay_steps
+        if self.lr_decay_steps == 0 or step < start:
+            return 1.0
+        progress = min(1.0, (step - start + 1) / self.lr_decay_steps)
+        cosine = 0.5 * (1.0 + math.cos(math.pi * progress))
+        return self.lr_min_ratio + (1.0 - self.lr_min_ratio) * cosine
 
 
 @dataclass
@@ -104,6 +127,16 @@ def make_optimizer(model: BiVLAModel, train: TrainConfig) -> torch.optim.Optimiz
     if backbone:
         groups.append({"params": backbone, "lr": train.lr_backbone})
     return torch.optim.AdamW(groups, lr=train.lr, weight_decay=train.weight_decay)
+
+
+def set_learning_rates(optimizer: torch.optim.Optimizer, train: TrainConfig, step: int) -> float:
+    """Set the groups of :func:`make_optimizer` (transformer, then backbone) to their base
+    rate times :meth:`TrainConfig.lr_scale` of ``step``; returns the scale. The bases come from
+    ``train``, not the optimizer, so a resumed run takes the rates it was given."""
+    scale = train.lr_scale(step)
+    for group, base in zip(optimizer.param_groups, (train.lr, train.lr_backbone), strict=False):
+        group["lr"] = base * scale
+    return scale
 
 
 def _start(
@@ -220,6 +253,7 @@ class _Run:
         tick, done = time.perf_counter(), 0
         for samples in loader:
             batch = collate(samples, self.config, self.stats, embeddings, device)
+            lr_scale = set_learning_rates(self.optimizer, self.train, step)
             losses = _step(self.model, self.optimizer, batch, self.train.grad_clip)
             step, done = step + 1, done + len(samples)
             rate = done / max(time.perf_counter() - tick, 1e-9)
@@ -227,7 +261,8 @@ class _Run:
             bar.set_postfix(loss=f"{losses['loss']:.4f}", samples_s=f"{rate:.1f}")
             last = step == self.train.steps
             if step % self.train.log_every == 0 or last:
-                row = {"step": step, **losses, "samples_per_s": rate, "time": time.time()}
+                row = {"step": step, **losses, "lr": self.train.lr * lr_scale,
+                       "samples_per_s": rate, "time": time.time()}  # fmt: skip
                 self.history.append(row)
                 logf.write(json.dumps(row) + "\n")
                 logf.flush()

@@ -103,11 +103,11 @@ def test_config_is_validated() -> None:
         ExecutorConfig(requery_s=0).validate()
 
 
-def test_short_chunks_are_requested_at_half_their_length_not_every_tick() -> None:
+def test_short_chunks_are_requested_at_most_80_percent_early_not_every_tick() -> None:
     executor = ChunkExecutor(ExecutorConfig(requery_s=0.2))
-    executor.add_chunk(0.0, DT, ramp(0.0, 5), now=0.0)  # 50 ms of targets
-    assert not executor.needs_request(0.02)  # 30 ms left: more than half a chunk
-    assert executor.needs_request(0.03)  # 20 ms left
+    executor.add_chunk(0.0, DT, ramp(0.0, 10), now=0.0)  # 100 ms of targets
+    assert not executor.needs_request(0.015)  # 85 ms left: more than 80 % of a chunk
+    assert executor.needs_request(0.025)  # 75 ms left
 
 
 def test_a_slow_policy_is_asked_early_enough_to_absorb_its_round_trip() -> None:

@@ -30,6 +30,11 @@ def test_deal_is_round_robin() -> None:
     assert len(deal(specs[:1], 4)) == 1
 
 
+def test_a_job_crosses_to_a_worker_as_json_with_its_executor_settings() -> None:
+    job = Job("ckpt", "two-source", [spec("up", 3)], 5.0, "cpu", 1, 2, {"requery_s": 0.4})
+    assert Job.from_json(json.loads(json.dumps(job.to_json()))) == job
+
+
 def test_two_workers_return_every_trial(tiny_bi_act: Path) -> None:
     seen: list[tuple[str, int, int]] = []
     specs = [spec("up", 0), spec("up", 1), spec("down", 0), spec("down", 1)]

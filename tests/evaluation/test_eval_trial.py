@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from services.evaluation.evaluate import EvalConfig, plan_trials
-from services.evaluation.trial import TrialRunner, TrialSpec
+from services.evaluation.trial import EvaluationError, TrialRunner, TrialSpec, robot_settings
 
 
 def test_plan_runs_every_condition_with_seeds_from_the_first(tmp_path: Path) -> None:
@@ -46,6 +46,19 @@ def test_a_tiny_policy_runs_trials_to_an_outcome_and_the_fault_is_released(
     data = first.to_json(with_joints=True)
     assert set(data["joints"]) == {"t", "follower", "leader"}
     assert "joints" not in first.to_json()
+
+
+def test_executor_settings_reach_the_robot_and_bad_ones_are_named(tiny_bi_act: Path) -> None:
+    runner = TrialRunner(tiny_bi_act, "two-target", executor={"requery_s": 0.3, "ensemble": True})
+    try:
+        config = runner.robot.executor.config
+        assert (config.requery_s, config.ensemble) == (0.3, True)
+    finally:
+        runner.close()
+    with pytest.raises(EvaluationError, match="unknown executor settings \\['requery'\\]"):
+        robot_settings("two-target", "up", {"requery": 0.3})
+    with pytest.raises(EvaluationError, match="requery_s"):
+        robot_settings("two-target", "up", {"requery_s": -1.0})
 
 
 @pytest.mark.slow

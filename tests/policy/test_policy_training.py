@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 
@@ -99,6 +100,27 @@ def test_resume_continues_the_step_count_and_the_same_run(tmp_path: Path) -> Non
     split = load_checkpoint(tmp_path / "split").weights
     for name, value in whole.items():
         torch.testing.assert_close(split[name], value, rtol=1e-5, atol=1e-6, msg=name)
+
+
+def test_lr_decay_is_a_half_cosine_over_the_last_steps() -> None:
+    config = TrainConfig(steps=10, lr_decay_steps=4, lr_min_ratio=0.1)
+    scales = [config.lr_scale(step) for step in range(10)]
+    assert scales[:6] == [1.0] * 6  # constant until the last 4 steps
+    assert scales[9] == pytest.approx(0.1)  # the last step runs at the floor
+    assert scales[7] == pytest.approx(0.1 + 0.9 * 0.5)  # half way down the cosine
+    assert all(a > b for a, b in itertools.pairwise(scales[5:]))
+    assert TrainConfig(steps=10).lr_scale(9) == 1.0  # off by default
+    with pytest.raises(PolicyConfigError, match="lr_decay_steps=11"):
+        TrainConfig(steps=10, lr_decay_steps=11)
+
+
+def test_a_resumed_run_decays_its_new_tail_with_the_rates_it_is_given(tmp_path: Path) -> None:
+    dataset = SyntheticDabi(size=4, image_size=(32, 18))
+    _fit(tiny_config(), dataset, tmp_path, steps=3, batch_size=2, lr=1e-3)
+    resumed = _fit(tiny_config(), dataset, tmp_path, steps=6, batch_size=2, lr=2e-3,
+                   lr_decay_steps=2, lr_min_ratio=0.5, resume=True)  # fmt: skip
+    lrs = [row["lr"] for row in resumed.history]
+    assert lrs == pytest.approx([2e-3, 2e-3 * 0.75, 1e-3])  # steps 4, 5, 6
 
 
 def test_sampler_is_a_pure_function_of_the_step() -> None:
