@@ -73,6 +73,7 @@ class ChunkExecutor:
         self.config = (config or ExecutorConfig()).validate()
         self._dt: float | None = None
         self._slots: dict[int, list[np.ndarray]] = {}
+        self._merged: dict[int, np.ndarray] = {}  # ensembled value per slot, until it changes
         self._last_arrival: float | None = None
         self._in_flight: bool = False
         self._chunk_s: float | None = None
@@ -113,6 +114,7 @@ class ChunkExecutor:
             self._slots = {n: v for n, v in self._slots.items() if n < first}
         for i, row in enumerate(actions):
             self._slots.setdefault(first + i, []).append(row.reshape(3, N_JOINTS))
+            self._merged.pop(first + i, None)
         self._drop_old(now)
         if self._in_flight and self._requested_at is not None:
             self._latencies.append(max(0.0, now - self._requested_at))
@@ -125,6 +127,7 @@ class ChunkExecutor:
         if self._dt is not None:
             keep_from = math.floor(now / self._dt) - 1
             self._slots = {n: v for n, v in self._slots.items() if n >= keep_from}
+            self._merged = {n: v for n, v in self._merged.items() if n >= keep_from}
 
     def remaining_s(self, now: float) -> float:
         """Seconds of future targets left after ``now``."""
@@ -182,6 +185,9 @@ class ChunkExecutor:
         predictions = self._slots[slot]
         if len(predictions) == 1 or not self.config.ensemble:
             return predictions[-1]
-        weights = np.exp(-self.config.ensemble_m * np.arange(len(predictions)))
-        weights /= weights.sum()
-        return np.tensordot(weights, np.stack(predictions), axes=1)
+        merged = self._merged.get(slot)
+        if merged is None:  # the 1 kHz loop reads each slot ~20 times: merge it once
+            weights = np.exp(-self.config.ensemble_m * np.arange(len(predictions)))
+            weights /= weights.sum()
+            merged = self._merged[slot] = np.tensordot(weights, np.stack(predictions), axes=1)
+        return merged

@@ -73,6 +73,11 @@ def test_temporal_ensembling_weights_older_predictions_as_act_does() -> None:
     np.testing.assert_allclose(executor.reference(0.2), expected)
     # slots only the newer chunk covers take its value
     np.testing.assert_allclose(executor.reference(0.55), 1.55)
+    # a third prediction of a slot already read changes its value (no stale merge)
+    executor.add_chunk(0.15, DT, ramp(0.15, 50, offset=2.0), now=0.15)
+    w_third = np.exp(-2 * m)
+    expected = (w_old * 0.2 + w_new * 1.2 + w_third * 2.2) / (w_old + w_new + w_third)
+    np.testing.assert_allclose(executor.reference(0.2), expected)
 
 
 def test_stale_when_no_chunk_arrives_in_time() -> None:
