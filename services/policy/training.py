@@ -10,10 +10,13 @@ import json
 import logging
 import math
 import os
+import signal
+import threading
 import time
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -188,6 +191,17 @@ def _plot(out: Path, title: str) -> None:
         plot_loss(out / LOG_FILE, out / "loss.png", title)
 
 
+def _trim_log(path: Path, step: int) -> None:
+    """Drop logged rows past ``step`` (a run that stopped after its last checkpoint): the
+    resumed run logs those steps again, and the log keeps one row per step."""
+    if not path.exists():
+        return
+    lines = path.read_text().splitlines()
+    kept = [line for line in lines if line.strip() and json.loads(line).get("step", 0) <= step]
+    if len(kept) != len(lines):
+        path.write_text("".join(line + "\n" for line in kept))
+
+
 def _loader(dataset: SampleDataset, train: TrainConfig, start: int) -> torch.utils.data.DataLoader:
     sampler = StepSampler(len(dataset), train.batch_size, train.seed, start, train.steps)
     return torch.utils.data.DataLoader(
@@ -228,9 +242,40 @@ def train(
     run = _Run(model, optimizer, config, stats, train_config, out)
     run.info = {"dataset": dataset_info or {}, "training": asdict(train_config)}
     model.train()
+    _trim_log(out / LOG_FILE, step)
     with (out / LOG_FILE).open("a") as logf:
         step = run.loop(_loader(dataset, train_config, step), embeddings, step, logf, progress)
     return TrainResult(step, run.history, out)
+
+
+class StepInterrupt:
+    """Ctrl-C during training ends it after the current optimizer step, never inside one (a
+    half-applied update would be saved); a second Ctrl-C interrupts at once. Outside the main
+    thread, where signal handlers cannot be set, Ctrl-C acts as usual."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous: Any = None
+
+    def __enter__(self) -> StepInterrupt:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        log.warning("Ctrl-C: stopping after this step (again to stop now)")
+
+    def check(self) -> None:
+        """Raise ``KeyboardInterrupt`` if Ctrl-C came during the step just done."""
+        if self.requested:
+            raise KeyboardInterrupt
 
 
 @dataclass
@@ -243,19 +288,43 @@ class _Run:
     out: Path
     info: dict[str, Any] = field(default_factory=dict)
     history: list[dict[str, float]] = field(default_factory=list)
+    step: int = 0  # the last step done
+    saved_step: int = 0  # the step the checkpoint in ``out`` holds
 
     def loop(self, loader: Any, embeddings: Any, step: int, logf: Any, progress: bool) -> int:
         """Run the remaining steps; log every ``log_every``, save every ``save_every``."""
         from tqdm import tqdm
 
         bar = tqdm(total=self.train.steps, initial=step, disable=not progress, unit="step")
+        self.saved_step = step
+        try:
+            with StepInterrupt() as interrupt:
+                return self._steps(loader, embeddings, step, logf, bar, interrupt)
+        except KeyboardInterrupt:
+            if self.step > self.saved_step:  # keep what was trained: --resume continues here
+                self.save(self.step)
+            log.warning("interrupted at step %d; saved it in %s", self.step, self.out)
+            raise
+        finally:
+            bar.close()
+
+    def save(self, step: int) -> None:
+        _save(self.out, self.model, self.optimizer, self.config, self.stats, step, self.info)
+        self.saved_step = step
+        _plot(self.out, f"{self.config.variant} step {step}")
+
+    def _steps(
+        self, loader: Any, embeddings: Any, step: int, logf: Any, bar: Any, interrupt: StepInterrupt
+    ) -> int:
         device = next(self.model.parameters()).device
         tick, done = time.perf_counter(), 0
+        self.step = step
         for samples in loader:
             batch = collate(samples, self.config, self.stats, embeddings, device)
             lr_scale = set_learning_rates(self.optimizer, self.train, step)
             losses = _step(self.model, self.optimizer, batch, self.train.grad_clip)
             step, done = step + 1, done + len(samples)
+            self.step = step
             rate = done / max(time.perf_counter() - tick, 1e-9)
             bar.update(1)
             bar.set_postfix(loss=f"{losses['loss']:.4f}", samples_s=f"{rate:.1f}")
@@ -267,10 +336,6 @@ class _Run:
                 logf.write(json.dumps(row) + "\n")
                 logf.flush()
             if step % self.train.save_every == 0 or last:
-                _save(
-                    self.out, self.model, self.optimizer, self.config, self.stats, step, self.info
-                )
-                logf.flush()
-                _plot(self.out, f"{self.config.variant} step {step}")
-        bar.close()
+                self.save(step)
+            interrupt.check()
         return step

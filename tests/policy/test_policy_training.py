@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import itertools
 import json
+import os
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -121,6 +123,41 @@ def test_a_resumed_run_decays_its_new_tail_with_the_rates_it_is_given(tmp_path: 
                    lr_decay_steps=2, lr_min_ratio=0.5, resume=True)  # fmt: skip
     lrs = [row["lr"] for row in resumed.history]
     assert lrs == pytest.approx([2e-3, 2e-3 * 0.75, 1e-3])  # steps 4, 5, 6
+
+
+class _CtrlCAt(SyntheticDabi):
+    """Sends this process SIGINT while loading the ``at``-th sample (mid-step)."""
+
+    def __init__(self, at: int, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.at, self.loaded = at, 0
+
+    def __getitem__(self, index: int):
+        self.loaded += 1
+        if self.loaded == self.at:
+            os.kill(os.getpid(), signal.SIGINT)
+        return super().__getitem__(index)
+
+
+def test_ctrl_c_finishes_the_step_saves_it_and_resume_goes_on(tmp_path: Path) -> None:
+    dataset = _CtrlCAt(at=6 + 5, size=6, image_size=(32, 18))  # stats read 6; batch 2: step 3
+    with pytest.raises(KeyboardInterrupt):
+        _fit(tiny_config(), dataset, tmp_path, steps=10, batch_size=2, save_every=100)
+    assert json.loads((tmp_path / "config.json").read_text())["step"] == 3
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler restored
+    resumed = _fit(tiny_config(), SyntheticDabi(size=6, image_size=(32, 18)), tmp_path,
+                   steps=5, batch_size=2, resume=True)  # fmt: skip
+    assert [row["step"] for row in resumed.history] == [4, 5]
+
+
+def test_resume_drops_log_rows_past_the_checkpoint(tmp_path: Path) -> None:
+    dataset = SyntheticDabi(size=4, image_size=(32, 18))
+    _fit(tiny_config(), dataset, tmp_path, steps=2, batch_size=2)
+    with (tmp_path / LOG_FILE).open("a") as log:  # a run that died after its last save
+        log.write(json.dumps({"step": 3, "loss": 9.0}) + "\n")
+    _fit(tiny_config(), dataset, tmp_path, steps=4, batch_size=2, resume=True)
+    rows = [json.loads(line) for line in (tmp_path / LOG_FILE).read_text().splitlines()]
+    assert [row["step"] for row in rows] == [1, 2, 3, 4] and rows[2]["loss"] != 9.0
 
 
 def test_sampler_is_a_pure_function_of_the_step() -> None:
