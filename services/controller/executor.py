@@ -41,11 +41,14 @@ class ExecutorConfig:
         latency_factor: also ask when fewer than this many times the slowest of the last
             :data:`LATENCY_WINDOW` round trips (request -> chunk, sim s) of targets are left
             (capped at the chunk's length). 0 turns it off.
+
+    The defaults (a new chunk every 0.1 s of a 0.5 s chunk, merged by ensembling) were chosen
+    by ``bivla eval``: services/controller/README.md, *Tuning the executor*.
     """
 
-    requery_s: float = 0.2
+    requery_s: float = 0.4
     stale_timeout_s: float = 1.0
-    ensemble: bool = False
+    ensemble: bool = True
     ensemble_m: float = 0.01
     latency_factor: float = 1.5
 

@@ -56,9 +56,9 @@ class RobotSettings(BaseSettings):
     camera_encoding: Literal["jpeg", "raw"] = "jpeg"
     jpeg_quality: int = Field(90, ge=1, le=100)
     camera_period_s: float = Field(0.01, gt=0, le=1.0)
-    requery_s: float = Field(0.2, gt=0)
+    requery_s: float = Field(0.4, gt=0)
     stale_timeout_s: float = Field(1.0, gt=0)
-    ensemble: bool = False
+    ensemble: bool = True
     ensemble_m: float = Field(0.01, ge=0)
     latency_factor: float = Field(1.5, ge=0)
     policy_timeout_s: float = Field(2.0, gt=0)

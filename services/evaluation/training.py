@@ -68,13 +68,15 @@ def train_model(
     Raises:
         services.policy.errors.DatasetError / PolicyConfigError: bad data or settings.
     """
-    from services.policy.training import TrainConfig, train
+    from services.policy.training import TrainConfig, default_lr_decay_steps, train
 
     dataset, stats, tasks, embeddings = load_samples(model, roots, settings)
     dim = len(next(iter(embeddings.values()))) if embeddings else 0
-    train_config = TrainConfig(steps=settings.steps, batch_size=settings.batch_size,
-                               seed=settings.seed, save_every=max(1, min(500, settings.steps)),
-                               threads=1)  # fmt: skip
+    train_config = TrainConfig(
+        steps=settings.steps, batch_size=settings.batch_size, seed=settings.seed,
+        save_every=max(1, min(500, settings.steps)), threads=1,
+        lr_decay_steps=default_lr_decay_steps(settings.steps),  # as `bivla train` does
+    )  # fmt: skip
     info = {"roots": [str(r) for r in roots], "tasks": tasks, "samples": len(dataset),
             "episodes": len(dataset.episodes)}  # fmt: skip
     result = train(policy_config(model, settings, dim), train_config, dataset, stats, embeddings,

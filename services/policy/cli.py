@@ -37,8 +37,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=int, default=3000, help="total optimizer steps")
     p.add_argument("--batch-size", type=int, default=8)
     p.add_argument("--lr", type=float, default=1e-4)
-    p.add_argument("--lr-decay-steps", type=int, default=0, metavar="N",
-                   help="cosine-decay the learning rates over the last N steps")  # fmt: skip
+    p.add_argument("--lr-decay-steps", type=int, default=None, metavar="N",
+                   help="cosine-decay the learning rates over the last N steps (default: a "
+                   "quarter of --steps; 0: constant)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="auto", help="auto (cuda if present, else cpu), cpu, cuda")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (1: see bench notes)")
@@ -82,11 +83,24 @@ def load_dataset(args: argparse.Namespace) -> tuple[Any, Any, list[str]]:
     return dataset, stats, tasks
 
 
+def train_config_from(args: argparse.Namespace) -> Any:
+    """The :class:`~services.policy.training.TrainConfig` of ``bivla train``'s flags."""
+    from services.policy.training import TrainConfig, default_lr_decay_steps
+
+    decay = args.lr_decay_steps
+    return TrainConfig(
+        steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
+        save_every=args.save_every, device=args.device, threads=args.threads,
+        lr_decay_steps=default_lr_decay_steps(args.steps) if decay is None else decay,
+    )  # fmt: skip
+
+
 def run(args: argparse.Namespace) -> int:
-    from services.policy.training import TrainConfig, train
+    from services.policy.training import train
 
     if args.encoder not in ENCODER_NAMES and args.variant == "bi-vla":
         raise PolicyConfigError(f"--encoder must be one of {ENCODER_NAMES}, got {args.encoder!r}")
+    train_config = train_config_from(args)  # bad flags fail before the data is read
     dataset, stats, tasks = load_dataset(args)
     embeddings, dim = (None, 0)
     if args.variant == "bi-vla":
@@ -95,11 +109,6 @@ def run(args: argparse.Namespace) -> int:
         variant=args.variant, encoder=args.encoder, text_dim=dim, image_size=args.image_size,
         chunk_size=args.chunk_size, backbone=args.backbone, backbone_weights=args.backbone_weights,
         freeze_backbone=args.freeze_backbone,
-    )  # fmt: skip
-    train_config = TrainConfig(
-        steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
-        save_every=args.save_every, device=args.device, threads=args.threads,
-        lr_decay_steps=args.lr_decay_steps,
     )  # fmt: skip
     info = {"roots": [str(d) for d in args.dataset], "tasks": tasks, "samples": len(dataset),
             "episodes": len(dataset.episodes)}  # fmt: skip

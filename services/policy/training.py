@@ -39,6 +39,18 @@ log = logging.getLogger(__name__)
 LOG_FILE = "train_log.jsonl"
 
 
+DECAY_SHARE = 0.25
+"""``bivla train`` decays the learning rates over this share of the steps unless told: the
+shipped checkpoint's recipe (4000 constant + 1200 decayed steps). Measured: the same run at
+4000 steps without decay picked no ball in 20 Two-Target Up trials; after the decay it placed
+12 of 20 (model card of ``checkpoints/bi-vla-default``)."""
+
+
+def default_lr_decay_steps(steps: int) -> int:
+    """The decay length ``bivla train`` uses for a run of ``steps`` steps."""
+    return int(steps * DECAY_SHARE)
+
+
 @dataclass
 class TrainConfig:
     """Optimisation settings (saved in ``config.json`` under ``training``).

@@ -55,8 +55,8 @@ def test_next_request_is_due_when_few_targets_are_left() -> None:
     assert executor.needs_request(0.31)  # 0.19 s left
 
 
-def test_a_new_chunk_replaces_the_future_of_the_old_one() -> None:
-    executor = ChunkExecutor()
+def test_without_ensembling_a_new_chunk_replaces_the_future_of_the_old_one() -> None:
+    executor = ChunkExecutor(ExecutorConfig(ensemble=False))
     executor.add_chunk(0.0, DT, ramp(0.0, 50), now=0.0)
     executor.add_chunk(0.3, DT, ramp(0.3, 50, offset=100.0), now=0.3)
     np.testing.assert_allclose(executor.reference(0.4), 100.4)
@@ -101,6 +101,16 @@ def test_reset_forgets_everything() -> None:
     executor.add_chunk(0.0, DT, ramp(0.0, 5), now=0.0)
     executor.reset()
     assert executor.reference(0.01) is None and executor.chunks_received == 0
+
+
+def test_the_defaults_ask_every_tenth_of_a_second_and_merge_chunks() -> None:
+    """The measured defaults (controller README, *Tuning the executor*)."""
+    executor = ChunkExecutor()
+    executor.add_chunk(0.0, DT, ramp(0.0, 50), now=0.0)
+    assert not executor.needs_request(0.09) and executor.needs_request(0.11)
+    executor.add_chunk(0.1, DT, ramp(0.1, 50, offset=1.0), now=0.11)
+    w_new = np.exp(-0.01)  # m = 0.01: old and new weigh about the same
+    np.testing.assert_allclose(executor.reference(0.2), (0.2 + w_new * 1.2) / (1 + w_new))
 
 
 def test_config_is_validated() -> None:

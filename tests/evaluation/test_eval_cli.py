@@ -44,14 +44,14 @@ def test_eval_writes_the_report_table_and_prints_progress(tiny_bi_act: Path, tmp
         "Tiny",
         "--requery-s",
         "0.3",
-        "--ensemble",
+        "--no-ensemble",
     )
     assert result.returncode == 0, result.stderr[-3000:]
     report = json.loads(report_path.read_text())
     check_report(report)
     assert report["task"] == "three-ball" and report["settings"]["workers"] == 2
     executor = report["settings"]["executor"]
-    assert (executor["requery_s"], executor["ensemble"]) == (0.3, True)
+    assert (executor["requery_s"], executor["ensemble"]) == (0.3, False)  # not the defaults
     assert sorted(t["seed"] for t in report["trials"]) == [5, 5, 6, 6]
     assert report["settings"]["time_limit_s"] == 0.5
     assert (out / "table.md").read_text().count("| Tiny | Up |") == 1

@@ -49,10 +49,10 @@ def test_a_tiny_policy_runs_trials_to_an_outcome_and_the_fault_is_released(
 
 
 def test_executor_settings_reach_the_robot_and_bad_ones_are_named(tiny_bi_act: Path) -> None:
-    runner = TrialRunner(tiny_bi_act, "two-target", executor={"requery_s": 0.3, "ensemble": True})
+    runner = TrialRunner(tiny_bi_act, "two-target", executor={"requery_s": 0.3, "ensemble": False})
     try:
         config = runner.robot.executor.config
-        assert (config.requery_s, config.ensemble) == (0.3, True)
+        assert (config.requery_s, config.ensemble) == (0.3, False)  # not the defaults
     finally:
         runner.close()
     with pytest.raises(EvaluationError, match="unknown executor settings \\['requery'\\]"):

@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from bivla.cli.main import build_parser, main
+from services.policy.cli import train_config_from
 
 
 def test_train_parses_the_documented_options(tmp_path: Path) -> None:
@@ -16,6 +17,20 @@ def test_train_parses_the_documented_options(tmp_path: Path) -> None:
     )  # fmt: skip
     assert args.dataset == [Path("a"), Path("b")] and args.variant == "bi-act"
     assert args.steps == 5 and args.resume and args.image_size == (128, 72)
+
+
+def test_train_decays_the_last_quarter_unless_told(tmp_path: Path) -> None:
+    base = ["train", "--dataset", "a", "--out", str(tmp_path), "--steps", "5200"]
+    assert train_config_from(build_parser().parse_args(base)).lr_decay_steps == 1300
+    told = build_parser().parse_args([*base, "--lr-decay-steps", "0"])
+    assert train_config_from(told).lr_scale(5199) == 1.0  # constant
+
+
+def test_a_decay_longer_than_the_run_is_a_one_line_error(tmp_path: Path, capsys) -> None:
+    code = main(["train", "--dataset", str(tmp_path), "--out", str(tmp_path / "o"),
+                 "--steps", "10", "--lr-decay-steps", "11"])  # fmt: skip
+    assert code == 2
+    assert "lr_decay_steps=11" in capsys.readouterr().err
 
 
 def test_train_with_a_missing_dataset_is_a_one_line_error(tmp_path: Path, capsys) -> None:
