@@ -141,10 +141,11 @@ class _CtrlCAt(SyntheticDabi):
 
 def test_ctrl_c_finishes_the_step_saves_it_and_resume_goes_on(tmp_path: Path) -> None:
     dataset = _CtrlCAt(at=6 + 5, size=6, image_size=(32, 18))  # stats read 6; batch 2: step 3
+    before = signal.getsignal(signal.SIGINT)  # SIG_IGN when started as a background job
     with pytest.raises(KeyboardInterrupt):
         _fit(tiny_config(), dataset, tmp_path, steps=10, batch_size=2, save_every=100)
     assert json.loads((tmp_path / "config.json").read_text())["step"] == 3
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler restored
+    assert signal.getsignal(signal.SIGINT) is before  # handler restored
     resumed = _fit(tiny_config(), SyntheticDabi(size=6, image_size=(32, 18)), tmp_path,
                    steps=5, batch_size=2, resume=True)  # fmt: skip
     assert [row["step"] for row in resumed.history] == [4, 5]
