@@ -2,7 +2,8 @@
 
 Starts every service (``bivla up``'s topology, lockstep clock so a slow machine does not change
 the outcome), posts "put ball downward" then "put ball upward" to the gateway as Two-Target
-autonomous episodes, follows the gateway's event stream, prints each phase and the outcome,
+autonomous episodes (on two scenes it is known to succeed on, see :data:`INSTRUCTIONS`),
+follows the gateway's event stream, prints each phase and the outcome,
 and says where the web page, the recordings and the topics are. Exit 0 only if both episodes
 ran to an outcome (success or not).
 """
@@ -18,7 +19,11 @@ from pathlib import Path
 
 from bivla.cli.up import add_up_arguments, launcher_for
 
-INSTRUCTIONS = (("put ball downward", "down"), ("put ball upward", "up"))
+INSTRUCTIONS = (("put ball downward", "down", 100), ("put ball upward", "up", 104))
+"""(instruction, Two-Target condition, scene seed). The seeds are scenes the shipped checkpoint
+succeeded on in ``bivla eval`` and ``bivla run`` (lockstep) and in 3 of 3 demos: the demo
+shows the system working end to end. How often it works is what ``bivla eval`` measures (78 %
+on Two-Target, 60 % of it Up: see the model card)."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -64,7 +69,7 @@ def follow(gateway: str, episode: str, say, timeout: float = 300.0) -> str | Non
 
 def _episodes(gateway: str, say) -> list[str | None]:
     outcomes = []
-    for seed, (text, condition) in enumerate(INSTRUCTIONS):
+    for text, condition, seed in INSTRUCTIONS:
         say(f'instruction "{text}" (two-target, {condition}, seed {seed})')
         started = post(
             gateway,
