@@ -204,14 +204,23 @@ def _plot(out: Path, title: str) -> None:
 
 
 def _trim_log(path: Path, step: int) -> None:
-    """Drop logged rows past ``step`` (a run that stopped after its last checkpoint): the
-    resumed run logs those steps again, and the log keeps one row per step."""
+    """Drop logged rows past ``step`` (a run that stopped after its last checkpoint) and any
+    line a crash cut short: the resumed run logs those steps again, one row per step."""
     if not path.exists():
         return
     lines = path.read_text().splitlines()
-    kept = [line for line in lines if line.strip() and json.loads(line).get("step", 0) <= step]
+    kept = [line for line in lines if _logged_step(line) <= step]
     if len(kept) != len(lines):
         path.write_text("".join(line + "\n" for line in kept))
+
+
+def _logged_step(line: str) -> float:
+    """The step of one log row; ``inf`` (dropped) for a line that is not a JSON object."""
+    try:
+        row = json.loads(line)
+    except json.JSONDecodeError:
+        return math.inf
+    return float(row.get("step", math.inf)) if isinstance(row, dict) else math.inf
 
 
 def _loader(dataset: SampleDataset, train: TrainConfig, start: int) -> torch.utils.data.DataLoader:

@@ -154,8 +154,9 @@ def test_ctrl_c_finishes_the_step_saves_it_and_resume_goes_on(tmp_path: Path) ->
 def test_resume_drops_log_rows_past_the_checkpoint(tmp_path: Path) -> None:
     dataset = SyntheticDabi(size=4, image_size=(32, 18))
     _fit(tiny_config(), dataset, tmp_path, steps=2, batch_size=2)
-    with (tmp_path / LOG_FILE).open("a") as log:  # a run that died after its last save
-        log.write(json.dumps({"step": 3, "loss": 9.0}) + "\n")
+    with (tmp_path / LOG_FILE).open("a") as log:  # a run that died after its last save,
+        log.write(json.dumps({"step": 3, "loss": 9.0}) + "\n")  # mid-way through a row
+        log.write('{"step": 4, "lo')
     _fit(tiny_config(), dataset, tmp_path, steps=4, batch_size=2, resume=True)
     rows = [json.loads(line) for line in (tmp_path / LOG_FILE).read_text().splitlines()]
     assert [row["step"] for row in rows] == [1, 2, 3, 4] and rows[2]["loss"] != 9.0
