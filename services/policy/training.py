@@ -276,6 +276,7 @@ class StepInterrupt:
 
     def __init__(self) -> None:
         self.requested = False
+        self.mid_step = False  # the second Ctrl-C: the model may hold a half-applied step
         self._previous: Any = None
 
     def __enter__(self) -> StepInterrupt:
@@ -289,6 +290,7 @@ class StepInterrupt:
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         if self.requested:
+            self.mid_step = True
             raise KeyboardInterrupt
         self.requested = True
         log.warning("Ctrl-C: stopping after this step (again to stop now)")
@@ -318,13 +320,15 @@ class _Run:
 
         bar = tqdm(total=self.train.steps, initial=step, disable=not progress, unit="step")
         self.saved_step = step
+        interrupt = StepInterrupt()
         try:
-            with StepInterrupt() as interrupt:
+            with interrupt:
                 return self._steps(loader, embeddings, step, logf, bar, interrupt)
         except KeyboardInterrupt:
-            if self.step > self.saved_step:  # keep what was trained: --resume continues here
-                self.save(self.step)
-            log.warning("interrupted at step %d; saved it in %s", self.step, self.out)
+            if self.step > self.saved_step and not interrupt.mid_step:
+                self.save(self.step)  # keep what was trained: --resume continues here
+            log.warning("interrupted at step %d; %s holds step %d", self.step, self.out,
+                        self.saved_step)  # fmt: skip
             raise
         finally:
             bar.close()

@@ -128,13 +128,13 @@ def test_a_resumed_run_decays_its_new_tail_with_the_rates_it_is_given(tmp_path: 
 class _CtrlCAt(SyntheticDabi):
     """Sends this process SIGINT while loading the ``at``-th sample (mid-step)."""
 
-    def __init__(self, at: int, **kwargs) -> None:
+    def __init__(self, at: int, times: int = 1, **kwargs) -> None:
         super().__init__(**kwargs)
-        self.at, self.loaded = at, 0
+        self.at, self.times, self.loaded = at, times, 0
 
     def __getitem__(self, index: int):
         self.loaded += 1
-        if self.loaded == self.at:
+        if self.at <= self.loaded < self.at + self.times:
             os.kill(os.getpid(), signal.SIGINT)
         return super().__getitem__(index)
 
@@ -149,6 +149,13 @@ def test_ctrl_c_finishes_the_step_saves_it_and_resume_goes_on(tmp_path: Path) ->
     resumed = _fit(tiny_config(), SyntheticDabi(size=6, image_size=(32, 18)), tmp_path,
                    steps=5, batch_size=2, resume=True)  # fmt: skip
     assert [row["step"] for row in resumed.history] == [4, 5]
+
+
+def test_a_second_ctrl_c_stops_at_once_and_saves_no_half_step(tmp_path: Path) -> None:
+    dataset = _CtrlCAt(at=6 + 5, times=2, size=6, image_size=(32, 18))  # both during step 3
+    with pytest.raises(KeyboardInterrupt):
+        _fit(tiny_config(), dataset, tmp_path, steps=10, batch_size=2, save_every=100)
+    assert not (tmp_path / "config.json").exists()  # nothing saved before step 3: nothing now
 
 
 def test_resume_drops_log_rows_past_the_checkpoint(tmp_path: Path) -> None:
