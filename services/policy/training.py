@@ -14,7 +14,7 @@ import signal
 import threading
 import time
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -31,7 +31,7 @@ from services.policy.checkpoint import (
 from services.policy.configuration import PolicyConfig
 from services.policy.data import SampleDataset, StepSampler, as_list, collate
 from services.policy.errors import BackboneWeightsError, PolicyConfigError
-from services.policy.modeling.act import BiVLAModel, act_loss
+from services.policy.modeling.act import BiVLAModel, PolicyBatch, act_loss
 from services.policy.modeling.backbone import packaged_lite0_weights
 from services.policy.processing import NormStats
 
@@ -44,6 +44,10 @@ DECAY_SHARE = 0.25
 shipped checkpoint's recipe (4000 constant + 1200 decayed steps). Measured: the same run at
 4000 steps without decay picked no ball in 20 Two-Target Up trials; after the decay it placed
 12 of 20 (model card of ``checkpoints/bi-vla-default``)."""
+
+
+MAX_STATE_NOISE = 2.0
+"""Largest ``state_noise`` accepted: beyond two stds the state carries next to nothing."""
 
 
 def default_lr_decay_steps(steps: int) -> int:
@@ -66,6 +70,10 @@ class TrainConfig:
         lr_decay_steps: over the last this many steps (of ``steps``) every learning rate falls
             along a half cosine to ``lr_min_ratio`` times its value (0: constant). Computed from
             the absolute step, so a resumed run with a larger ``steps`` decays its new tail.
+        state_noise: standard deviation of Gaussian noise added to every sample's normalised
+            follower state (units of the dataset's per-channel std; 0: off). The targets stay
+            clean, so the policy learns to steer back to the demonstrations from a state a
+            little off them instead of copying its own drift (see :func:`perturb_state`).
     """
 
     steps: int = 3000
@@ -82,8 +90,13 @@ class TrainConfig:
     threads: int = 1
     lr_decay_steps: int = 0
     lr_min_ratio: float = 0.05
+    state_noise: float = 0.0
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.state_noise <= MAX_STATE_NOISE:
+            raise PolicyConfigError(
+                f"state_noise={self.state_noise}: must be in [0, {MAX_STATE_NOISE}] (dataset stds)"
+            )
         if not 0 <= self.lr_decay_steps <= self.steps:
             raise PolicyConfigError(
                 f"lr_decay_steps={self.lr_decay_steps}: must be in [0, steps={self.steps}]"
@@ -169,6 +182,14 @@ def _start(
     torch.manual_seed(train.seed)
     model = BiVLAModel(config, backbone_weights(config)).to(device)
     return config, model, make_optimizer(model, train), 0
+
+
+def perturb_state(batch: PolicyBatch, sigma: float) -> PolicyBatch:
+    """``batch`` with ``N(0, sigma^2)`` noise (torch's global RNG) added to its normalised
+    ``state`` (B, 15); images, text and target actions untouched. ``sigma == 0``: ``batch``."""
+    if sigma == 0.0:
+        return batch
+    return replace(batch, state=batch.state + sigma * torch.randn_like(batch.state))
 
 
 def _step(model: BiVLAModel, optimizer: torch.optim.Optimizer, batch: Any, clip: float) -> dict:
@@ -346,6 +367,7 @@ class _Run:
         self.step = step
         for samples in loader:
             batch = collate(samples, self.config, self.stats, embeddings, device)
+            batch = perturb_state(batch, self.train.state_noise)
             lr_scale = set_learning_rates(self.optimizer, self.train, step)
             losses = _step(self.model, self.optimizer, batch, self.train.grad_clip)
             step, done = step + 1, done + len(samples)

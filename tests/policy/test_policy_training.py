@@ -20,7 +20,7 @@ from services.policy.errors import CheckpointError, DatasetError, PolicyConfigEr
 from services.policy.modeling.act import PolicyBatch
 from services.policy.processing import compute_stats
 from services.policy.synthetic import SyntheticDabi
-from services.policy.training import LOG_FILE, TrainConfig, train
+from services.policy.training import LOG_FILE, TrainConfig, perturb_state, train
 
 
 def _fit(config: PolicyConfig, dataset, out: Path, steps: int, resume: bool = False, **train_args):
@@ -123,6 +123,33 @@ def test_a_resumed_run_decays_its_new_tail_with_the_rates_it_is_given(tmp_path: 
                    lr_decay_steps=2, lr_min_ratio=0.5, resume=True)  # fmt: skip
     lrs = [row["lr"] for row in resumed.history]
     assert lrs == pytest.approx([2e-3, 2e-3 * 0.75, 1e-3])  # steps 4, 5, 6
+
+
+def test_state_noise_perturbs_only_the_state_by_sigma() -> None:
+    state, images = torch.zeros(4000, 15), torch.rand(4000, 2, 3, 4, 4)
+    actions = torch.rand(4000, 3, 15)
+    batch = PolicyBatch(state, images, None, actions, torch.zeros(4000, 3, dtype=torch.bool))
+    assert perturb_state(batch, 0.0) is batch
+    torch.manual_seed(0)
+    noisy = perturb_state(batch, 0.2)
+    assert float(noisy.state.std()) == pytest.approx(0.2, rel=0.02)
+    assert float(noisy.state.mean()) == pytest.approx(0.0, abs=0.005)
+    assert noisy.images is images and noisy.actions is actions  # targets stay clean
+    assert float(state.abs().max()) == 0.0  # the input batch is not modified
+    with pytest.raises(PolicyConfigError, match=r"state_noise=-0\.1"):
+        TrainConfig(state_noise=-0.1)
+
+
+def test_training_with_state_noise_feeds_the_model_noisy_states(tmp_path: Path) -> None:
+    dataset = SyntheticDabi(size=4, image_size=(32, 18))
+    clean = _fit(tiny_config(), dataset, tmp_path / "clean", steps=1, batch_size=2)
+    again = _fit(tiny_config(), dataset, tmp_path / "again", steps=1, batch_size=2)
+    noisy = _fit(tiny_config(), dataset, tmp_path / "noisy", steps=1, batch_size=2,
+                 state_noise=0.3)  # fmt: skip
+    assert again.history[0]["l1"] == clean.history[0]["l1"]  # same seed, same first loss
+    assert noisy.history[0]["l1"] != clean.history[0]["l1"]
+    saved = json.loads((tmp_path / "noisy" / "config.json").read_text())
+    assert saved["training"]["state_noise"] == 0.3
 
 
 class _CtrlCAt(SyntheticDabi):
