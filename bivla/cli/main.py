@@ -38,6 +38,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "services.gateway.cli",
     "services.policy.cli",
     "services.evaluation.eval_cli",
+    "services.evaluation.probe_cli",
     "services.evaluation.reproduce_cli",
 )
 

@@ -87,7 +87,8 @@ def _episodes(session, args: argparse.Namespace, language: bool, say) -> list[An
             result = robot.wait(robot.start("autonomous"), args.timeout)
             result.seed = seed  # type: ignore[attr-defined]
             results.append(result)
-            say(f"seed {seed}: {result.outcome} phases {sorted(result.phases)}")
+            done = f"[{len(results)}/{args.seeds}]"
+            say(f"{done} seed {seed}: {result.outcome} phases {sorted(result.phases)}")
     return results
 
 
@@ -95,9 +96,8 @@ def run(args: argparse.Namespace) -> int:
     from bivla.bus import BusSettings, live_services, open_session
     from bivla.deploy.launcher import running
 
-    def say(line: str) -> None:
-        if not args.json:
-            print(line, file=sys.stderr, flush=True)
+    def say(line: str) -> None:  # progress on stderr, also with --json (that goes to stdout)
+        print(line, file=sys.stderr, flush=True)
 
     if args.policy is not None:
         launcher, endpoint, language = _own_services(args)

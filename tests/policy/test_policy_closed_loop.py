@@ -29,3 +29,4 @@ def test_bivla_run_drives_a_lockstep_episode_to_an_outcome(tmp_path: Path) -> No
     assert episode["outcome"] in ("success", "dropped", "timeout", "fault"), episode
     assert set(report["rates"]) == {"pick", "move", "place", "overall"}
     assert "policy" in result.stderr  # the launcher prefixed the policy server's log
+    assert f"seed {episode['seed']}: {episode['outcome']}" in result.stderr  # progress
