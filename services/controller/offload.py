@@ -126,7 +126,8 @@ class SharedFrameSource:
             slot = self._state.frame_slot(index)
             cached = self._cache.get(name)
             if cached is None or slot.seq() != cached.seq:
-                cached = self._read(name, slot)
+                # a slot the streamer is writing keeps the frame before it for this tick
+                cached = self._read(name, slot) or cached
             if cached is not None and cached.seq >= self._first:
                 frames[name] = cached
         return frames

@@ -40,6 +40,10 @@ NQ_MAX: Final = 128
 """Largest ``model.nq`` a snapshot holds."""
 EPISODE_SLOTS: Final = 8
 NAME_BYTES: Final = 96
+READ_TRIES: Final = 100
+"""Spins (each yielding the CPU) a seqlock reader waits for a writer to finish before it gives
+up for now. A writer preempted mid-write can hold a slot for milliseconds on a busy 2-vCPU
+machine (measured: a realtime `bivla run` beside other work lost its streamer to this)."""
 
 
 class SharedStateError(BivlaError):
@@ -206,8 +210,10 @@ class SharedState:
         self.header[_Header.SNAP_LOCK] += 1
 
     def read_snapshot(self, after: int) -> tuple[np.ndarray, float, int, int] | None:
-        """(qpos, time s, frame seq, episode slot) if a snapshot newer than ``after`` exists."""
-        for _ in range(100):
+        """(qpos, time s, frame seq, episode slot) if a snapshot newer than ``after`` exists;
+        ``None`` also while the loop holds the slot through :data:`READ_TRIES` spins (it was
+        preempted mid-write: normal on a busy machine, so the caller just asks again later)."""
+        for _ in range(READ_TRIES):
             lock = int(self.header[_Header.SNAP_LOCK])
             if lock == 0 or (lock % 2 == 0 and int(self.snap[1]) <= after):
                 return None
@@ -217,7 +223,7 @@ class SharedState:
                 if int(self.header[_Header.SNAP_LOCK]) == lock:
                     return qpos, t, int(seq), int(slot)
             time.sleep(0)
-        raise SharedStateError("snapshot slot stayed locked (loop stuck mid-write?)")
+        return None
 
 
 class _FrameSlot:
@@ -244,8 +250,9 @@ class _FrameSlot:
         self.words[1], self.words[2], self.time[0] = seq, len(payload), time_s
         self.words[0] += 1
 
-    def read(self, tries: int = 100) -> tuple[int, float, bytes] | None:
-        """(seq, time s, payload) of the newest frame, or ``None`` before the first one."""
+    def read(self, tries: int = READ_TRIES) -> tuple[int, float, bytes] | None:
+        """(seq, time s, payload) of the newest frame; ``None`` before the first one, or while
+        the streamer holds the slot through ``tries`` spins (preempted mid-write: read later)."""
         for _ in range(tries):
             lock = int(self.words[0])
             if lock == 0:
@@ -256,7 +263,7 @@ class _FrameSlot:
                 if int(self.words[0]) == lock:
                     return seq, t, payload
             time.sleep(0)
-        raise SharedStateError("frame slot stayed locked (streamer stuck mid-write?)")
+        return None
 
 
 def _write_name(target: np.ndarray, name: str) -> None:

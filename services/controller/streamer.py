@@ -27,10 +27,9 @@ from bivla.messages import FrameEncoding
 from bivla.settings import load_settings
 from services.controller.frames import FrameSettings
 from services.controller.shared_state import Layout, SharedState, _Header
-from services.controller.streaming import MujocoSceneRenderer, Streamer
+from services.controller.streaming import MujocoSceneRenderer, Streamer, run_pumps
 
 log = logging.getLogger("bivla.robot.streamer")
-IDLE_SLEEP_S = 0.0005
 _PR_SET_PDEATHSIG = 1
 
 
@@ -80,13 +79,6 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def _pump(work: Callable[[], bool], done: Callable[[], bool]) -> None:
-    """Call ``work`` until ``done``; sleep a little whenever it found nothing to do."""
-    while not done():
-        if not work():
-            time.sleep(IDLE_SLEEP_S)
-
-
 def _attach(args: argparse.Namespace) -> tuple[shared_memory.SharedMemory, SharedState]:
     shm = shared_memory.SharedMemory(name=args.shm)
     # The robot owns (and unlinks) the block; this process must not.
@@ -113,12 +105,9 @@ def _serve(session: zenoh.Session, state: SharedState, args: argparse.Namespace,
         lambda task: MujocoSceneRenderer(task, args.height, args.width),
     )  # fmt: skip
     state.set_word(_Header.READY, 1)
-    joint_pump = threading.Thread(target=_pump, args=(streamer.publish_joints, done))
-    joint_pump.start()
     try:
-        _pump(streamer.render_new, done)
+        run_pumps(streamer.render_new, streamer.publish_joints, done)
     finally:
-        joint_pump.join()
         streamer.publish_joints()  # what the loop wrote before closing
         streamer.close()
 

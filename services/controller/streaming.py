@@ -11,6 +11,8 @@ back for the loop's observations. The publish callbacks are injected (Zenoh in
 
 from __future__ import annotations
 
+import threading
+import time
 from collections.abc import Callable
 from typing import Protocol
 
@@ -131,3 +133,45 @@ class Streamer:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+IDLE_SLEEP_S = 0.0005
+"""A pump with nothing to do sleeps this long (s) before it looks again."""
+
+
+def pump(work: Callable[[], bool], done: Callable[[], bool]) -> None:
+    """Call ``work`` until ``done()``; sleep :data:`IDLE_SLEEP_S` whenever it found nothing."""
+    while not done():
+        if not work():
+            time.sleep(IDLE_SLEEP_S)
+
+
+def run_pumps(
+    render: Callable[[], bool], publish: Callable[[], bool], done: Callable[[], bool]
+) -> None:
+    """Pump ``publish`` (joints) on a thread and ``render`` on this one until ``done()``. When
+    either raises, both stop and the error propagates: the process exits, and the robot's
+    heartbeat (``StreamerProcess.check``) stops the robot with the reason, instead of a robot
+    that runs on without frames beside a streamer stuck joining its other thread."""
+    stop = threading.Event()
+    failed: list[BaseException] = []
+
+    def until() -> bool:
+        return stop.is_set() or done()
+
+    def joints() -> None:
+        try:
+            pump(publish, until)
+        except BaseException as exc:  # handed to the main thread, re-raised there
+            failed.append(exc)
+            stop.set()
+
+    thread = threading.Thread(target=joints, name="joint-pump")
+    thread.start()
+    try:
+        pump(render, until)
+    finally:
+        stop.set()
+        thread.join()
+    if failed:
+        raise failed[0]

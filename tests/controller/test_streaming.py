@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from typing import ClassVar
 
 import numpy as np
@@ -11,8 +12,8 @@ from bivla.codec import decode, encode
 from bivla.messages import Frame, FrameEncoding, JointSample, RobotMode
 from services.controller.frames import FrameSettings
 from services.controller.offload import EpisodeSlots, SharedFrameSource, StreamedOutputs
-from services.controller.shared_state import Layout, SharedState
-from services.controller.streaming import Streamer
+from services.controller.shared_state import Layout, SharedState, _Header
+from services.controller.streaming import Streamer, run_pumps
 
 SETTINGS = FrameSettings(32, 24, FrameEncoding.RAW)
 
@@ -163,3 +164,46 @@ def test_the_in_process_source_forgets_too() -> None:
         assert {f.seq for f in source.latest().values()} == {1}
     finally:
         source.close()
+
+
+def test_a_slot_held_by_a_preempted_writer_is_read_later_not_fatal(setup) -> None:
+    """On a busy machine a writer can be preempted mid-write for milliseconds; the reader
+    must wait for the next look, not raise (that once killed a realtime robot's streamer)."""
+    state, slots, streamer, _, _ = setup
+    source = SharedFrameSource(state, slots, FakeWorkcell(), SETTINGS)
+    state.set_task("two-target")
+    source.capture(None)
+    state.header[_Header.SNAP_LOCK] += 1  # the loop is "inside" write_snapshot
+    assert state.read_snapshot(-1) is None
+    assert not streamer.step()  # nothing rendered, nothing raised
+    state.header[_Header.SNAP_LOCK] += 1
+    assert streamer.step()
+    before = source.latest()["overhead"]
+    slot = state.frame_slot(0)
+    slot.words[0] += 1  # the streamer is "inside" a newer frame's write
+    slot.words[1] = before.seq + 1
+    assert slot.read() is None
+    assert source.latest()["overhead"] == before  # the frame before it, for this tick
+
+
+def test_pumps_stop_together_when_either_fails() -> None:
+    def failing_after(n: int):
+        calls = []
+
+        def work() -> bool:
+            calls.append(1)
+            if len(calls) > n:
+                raise RuntimeError(f"failed after {n}")
+            return False
+
+        return work
+
+    never_done = lambda: False  # noqa: E731
+    with pytest.raises(RuntimeError, match="failed after 3"):
+        run_pumps(failing_after(3), lambda: False, never_done)  # render fails
+    with pytest.raises(RuntimeError, match="failed after 2"):
+        run_pumps(lambda: False, failing_after(2), never_done)  # joint publishing fails
+    assert not any(t.name == "joint-pump" for t in threading.enumerate())
+    ticks = []
+    run_pumps(lambda: ticks.append(1) or True, lambda: True, lambda: len(ticks) >= 5)
+    assert len(ticks) == 5
