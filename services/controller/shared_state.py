@@ -43,7 +43,8 @@ NAME_BYTES: Final = 96
 READ_TRIES: Final = 100
 """Spins (each yielding the CPU) a seqlock reader waits for a writer to finish before it gives
 up for now. A writer preempted mid-write can hold a slot for milliseconds on a busy 2-vCPU
-machine (measured: a realtime `bivla run` beside other work lost its streamer to this)."""
+machine (seen: a realtime `bivla run`, robot, streamer and policy server on 2 vCPUs, lost its
+streamer when this used to raise)."""
 
 
 class SharedStateError(BivlaError):

@@ -72,8 +72,9 @@ class TrainConfig:
             the absolute step, so a resumed run with a larger ``steps`` decays its new tail.
         state_noise: standard deviation of Gaussian noise added to every sample's normalised
             follower state (units of the dataset's per-channel std; 0: off). The targets stay
-            clean, so the policy learns to steer back to the demonstrations from a state a
-            little off them instead of copying its own drift (see :func:`perturb_state`).
+            clean: meant to teach the policy to steer back to the demonstrations from a state a
+            little off them rather than follow its own drift. On the shipped run's data it did
+            not help (measured in services/policy/README.md).
     """
 
     steps: int = 3000
