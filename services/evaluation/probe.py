@@ -103,14 +103,14 @@ def gap_summary(queries: Sequence[ProbeQuery], driving: str) -> dict[str, dict[s
     return summary
 
 
-def probe_report(queries: Sequence[ProbeQuery], driving: str, every: int = 1) -> dict[str, Any]:
-    """JSON-ready queries (each ``every``-th; chunk ends only) and the gap summary."""
+def probe_report(queries: Sequence[ProbeQuery], driving: str) -> dict[str, Any]:
+    """JSON-ready queries (chunk ends only) and the gap summary."""
     rows = [
         {
             "time": round(q.time, 3),
             "follower": [round(float(v), 4) for v in q.follower],
             "chunk_end": {t: [round(float(v), 4) for v in c[-1]] for t, c in q.chunks.items()},
         }
-        for q in queries[::every]
+        for q in queries
     ]
     return {"joints": list(JOINT_NAMES), "queries": rows, "gaps": gap_summary(queries, driving)}

@@ -65,14 +65,14 @@ def test_the_robot_gets_the_driving_chunk_and_every_alternative_is_recorded() ->
     np.testing.assert_allclose(query.gap(UP, DOWN), np.full(5, 0.4), rtol=1e-6)
 
 
-def test_gaps_are_median_and_max_over_queries_and_the_report_thins_rows() -> None:
+def test_gaps_are_median_and_max_over_queries() -> None:
     probing = ProbingPolicy(_ByEmbedding(), {DOWN: _embedding(0.0)})
     for first in (0.1, 0.2, 0.6):  # gaps 0.1, 0.2, 0.6 on every joint
         probing.predict(observation(embedding=_embedding(first), encoder="fake"))
     gaps = gap_summary(probing.queries, UP)[DOWN]
     assert gaps["median"] == pytest.approx([0.2] * 5) and gaps["max"] == pytest.approx([0.6] * 5)
-    report = probe_report(probing.queries, UP, every=2)
-    assert len(report["queries"]) == 2 and report["joints"][0] == "joint1"
+    report = probe_report(probing.queries, UP)
+    assert len(report["queries"]) == 3 and report["joints"][0] == "joint1"
     assert set(report["queries"][0]["chunk_end"]) == {UP, DOWN}
     assert gap_summary([], UP) == {}
 
