@@ -98,9 +98,16 @@ class Episode:
     def close(self) -> None:
         """Undo what the episode attached to the loop."""
 
-    def stats(self) -> dict[str, float | int]:
-        """Scalar figures for the episode-ended event (none for a teleop episode)."""
-        return {}
+    def stats(self) -> dict[str, float | int | str]:
+        """Scalar figures for the episode-ended event: where the ball ended, ``ball_x`` and
+        ``ball_y`` (m, world frame), and ``ball_in``, the condition whose target holds it
+        (comma-separated if several, "" if none)."""
+        xy = self.scene.workcell.sim_state().ball_pos[:2]
+        return {
+            "ball_x": round(float(xy[0]), 4),
+            "ball_y": round(float(xy[1]), 4),
+            "ball_in": ",".join(self.scene.task.targets_holding(xy)),
+        }
 
 
 class TeleopEpisode(Episode):
@@ -160,10 +167,12 @@ class AutonomousEpisode(Episode):
         self._stale_reported = False
         executor.reset()
 
-    def stats(self) -> dict[str, float | int]:
-        """Chunks received, their round trip (median, p99, ms; wall clock) and watchdog holds."""
+    def stats(self) -> dict[str, float | int | str]:
+        """The ball (see :meth:`Episode.stats`), chunks received, their round trip (median,
+        p99, ms; wall clock) and watchdog holds."""
         rtt = np.asarray(self.round_trips_ms)
-        figures: dict[str, float | int] = {
+        figures: dict[str, float | int | str] = {
+            **super().stats(),
             "chunks": len(rtt),
             "failed_requests": self.failures,
             "watchdog_holds": self.watchdog_holds,

@@ -14,7 +14,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable
-from typing import Any, Protocol
+from typing import Any, Final, Protocol
 
 import numpy as np
 
@@ -48,6 +48,13 @@ from services.controller.robot_settings import RobotSettings
 from services.controller.scene import Scene, load_scene
 
 log = logging.getLogger(__name__)
+
+SETTLE_TICKS: Final = 100
+"""Ticks (0.1 s, the follower holding) a lockstep robot runs right after a reset, rounded up so
+the next episode starts on a camera frame. A lockstep scene then waits, frozen, for its start:
+the ticks between a reset and a start do not depend on how fast the commands arrive, so an
+episode's outcome depends only on (policy, task, condition, seed) -- over Zenoh (`bivla run`)
+as in-process (`bivla eval`)."""
 
 
 class Outputs(Protocol):
@@ -119,6 +126,7 @@ class Robot(RobotCommands):
         self._frame_every = max(1, round(settings.camera_period_s / 0.001))
         self.scene: Scene = load_scene(settings.task, settings.condition, settings.seed, self.timer)
         self.frames = self._frame_source()
+        self.settle()
         self._publish_status()
 
     # -- public, any thread -----------------------------------------------------------------
@@ -148,7 +156,10 @@ class Robot(RobotCommands):
                 timer.mode = ClockMode.LOCKSTEP if lockstep else ClockMode.REALTIME
                 timer.wait()
                 self.commands.drain(self.execute)
-                self.tick()
+                if s.clock == "lockstep" and self.episode is None:
+                    self._note_mode()  # a lockstep scene waits, settled, for its start
+                else:
+                    self.tick()
                 timer.done()
                 ticks += 1
                 if progress is not None and ticks % 100 == 0:
@@ -187,6 +198,11 @@ class Robot(RobotCommands):
         )
         if self.seq % self._frame_every == 0:
             self.frames.capture(episode_id)
+        self._note_mode()
+
+    def _note_mode(self) -> None:
+        """A ``mode_changed`` event (and a new status) when the controller's mode changed."""
+        controller = self.scene.controller
         if controller.mode is not self._last_mode:
             self._last_mode = controller.mode
             self._event(
@@ -195,6 +211,14 @@ class Robot(RobotCommands):
                 reason=controller.fault_reason or "",
             )
             self._publish_status()
+
+    def settle(self) -> None:
+        """Lockstep only: tick :data:`SETTLE_TICKS` idle (or a few more, so the next episode
+        starts on a camera frame: its first observation shows the new scene)."""
+        if self.settings.clock != "lockstep":
+            return
+        for _ in range(SETTLE_TICKS + (-(self.seq + SETTLE_TICKS)) % self._frame_every):
+            self.tick()
 
     def _report(self, progress: Progress) -> None:
         for phase, _ in progress.phases:

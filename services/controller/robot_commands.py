@@ -66,6 +66,7 @@ class RobotCommands:
         self._last_mode = None
         detail = {"task": task, "condition": condition, "seed": seed}
         self._event(EventKind.RESET, detail={**detail, "time_limit": self.scene.info.time_limit})
+        self.settle()
 
     def _start(self: Robot, request: ControlRequest) -> None:
         mode = request.mode or Mode.TELEOP

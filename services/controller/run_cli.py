@@ -140,21 +140,43 @@ def chunk_summary(results: list[Any]) -> dict[str, Any]:
     }
 
 
+def _ball(detail: dict[str, Any]) -> dict[str, Any]:
+    """Where the episode left the ball: ``final_ball_xy`` (m) and ``ball_in`` (the conditions
+    whose target holds it; empty when none)."""
+    if "ball_x" not in detail:  # a robot from before these figures
+        return {}
+    names = str(detail.get("ball_in", ""))
+    return {"final_ball_xy": [detail["ball_x"], detail["ball_y"]],
+            "ball_in": names.split(",") if names else []}  # fmt: skip
+
+
+def ball_tally(episodes: list[dict[str, Any]]) -> dict[str, int]:
+    """Episodes per target the ball ended in (``none``: in no target; ``unknown``: no
+    figure)."""
+    tally: dict[str, int] = {}
+    for episode in episodes:
+        where = episode.get("ball_in")
+        key = "unknown" if where is None else ",".join(where) or "none"
+        tally[key] = tally.get(key, 0) + 1
+    return dict(sorted(tally.items()))
+
+
 def _report(args: argparse.Namespace, results: list[Any]) -> None:
     episodes = [
         {"seed": r.seed, "outcome": r.outcome, "phases": r.phases, "duration": r.duration,
-         "watchdog": r.watchdog, "chunks": _chunk_figures(r.detail)}
+         "watchdog": r.watchdog, "chunks": _chunk_figures(r.detail), **_ball(r.detail)}
         for r in results
     ]  # fmt: skip
     report = {"task": args.task, "condition": args.condition, "clock": args.clock,
               "policy": str(args.policy) if args.policy else "running services",
               "rates": summary(results), "chunks": chunk_summary(results),
-              "episodes": episodes}  # fmt: skip
+              "ball_in": ball_tally(episodes), "episodes": episodes}  # fmt: skip
     if args.json:
         print(json.dumps(report, indent=2))
         return
     rates = "  ".join(f"{k} {100 * v:.0f}%" for k, v in report["rates"].items())
     print(f"{args.task} {args.condition}: {rates}  ({len(results)} episodes)")
+    print("  ball ended in: " + ", ".join(f"{k} {v}" for k, v in report["ball_in"].items()))
     c = report["chunks"]
     if c["chunks"]:
         print(f"  chunks {c['chunks']}, round trip median {c['rtt_median_of_medians_ms']:.1f} ms "

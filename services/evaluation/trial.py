@@ -39,11 +39,6 @@ JOINT_EVERY: Final = 50
 """Keep one joint sample in this many (1 kHz -> 20 Hz) for the plots."""
 VIDEO_EVERY: Final = 4
 """Keep one camera frame in this many (100 Hz -> 25 fps) for the videos."""
-SETTLE_TICKS: Final = 100
-"""Idle ticks (0.1 s, the follower holding) between a reset and the start. Over the network the
-robot idles for a few ticks between these commands; here it is a fixed number, rounded up so
-every episode starts on a camera frame: the first observation then shows the new scene, and a
-trial's outcome depends only on (policy, task, condition, seed), not on the trials before it."""
 GRACE_S: Final = 5.0
 """Sim seconds past the time limit after which a trial that has not ended is stopped."""
 TICK_S: Final = 0.001
@@ -310,8 +305,7 @@ class TrialRunner:
             EvaluationError: the robot refused the reset or the start.
         """
         begin, errors = time.perf_counter(), self.link.errors
-        self._reset(spec)
-        self._settle()
+        self._reset(spec)  # a lockstep robot settles a fixed number of ticks on reset
         self.recorder.begin(keep_frames=spec.video is not None)
         episode = self._command(ControlAction.START, ControlRequest(mode=RobotMode.AUTONOMOUS))
         self._tick_to_end()
@@ -359,12 +353,6 @@ class TrialRunner:
             ControlRequest(text=spec.instruction, embedding=embedding, encoder=encoder),
         )
 
-    def _settle(self) -> None:
-        """Idle :data:`SETTLE_TICKS` or a few more, so the episode starts on a camera frame."""
-        every = max(1, round(self.robot.settings.camera_period_s / TICK_S))
-        for _ in range(SETTLE_TICKS + (-(self.robot.seq + SETTLE_TICKS)) % every):
-            self.robot.tick()
-
     def _command(self, action: ControlAction, request: ControlRequest) -> str | None:
         """Execute a control command on the robot; the episode id of its status after."""
         try:
@@ -382,15 +370,8 @@ class TrialRunner:
             self.robot.execute(ControlAction.STOP, ControlRequest())
 
     def _final_ball(self) -> tuple[list[float], list[str]]:
-        from services.simulator.layout import TARGET_INNER_RADIUS
-
-        xy = np.asarray(self.robot.scene.workcell.sim_state().ball_pos[:2], dtype=float)
-        inside = [
-            c
-            for c in self.task.conditions
-            if np.linalg.norm(xy - np.asarray(self.task.target(c).xy)) < TARGET_INNER_RADIUS
-        ]
-        return [round(float(v), 4) for v in xy], inside
+        xy = self.robot.scene.workcell.sim_state().ball_pos[:2]
+        return [round(float(v), 4) for v in xy], self.task.targets_holding(xy)
 
     def close(self) -> None:
         self.robot.close()

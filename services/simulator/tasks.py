@@ -9,6 +9,7 @@ of the balls and of the arms' start pose).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar, Final
 
@@ -20,6 +21,7 @@ from services.simulator.kinematics import inverse
 from services.simulator.layout import (
     BALL_RADIUS,
     DISTRACTOR_SPOT_XY,
+    TARGET_INNER_RADIUS,
     THREE_BALL,
     TWO_SOURCE,
     TWO_TARGET,
@@ -75,6 +77,16 @@ class Task(ABC):
     @abstractmethod
     def target(self, condition: str) -> Spot:
         """Where it must be placed."""
+
+    def targets_holding(self, xy: Sequence[float]) -> list[str]:
+        """The conditions whose target circle (inner radius) holds the point ``xy`` (m, world
+        frame): where a ball ended up, in the task's own words."""
+        point = np.asarray(xy[:2], dtype=float)
+        return [
+            c
+            for c in self.conditions
+            if np.linalg.norm(point - np.asarray(self.target(c).xy)) < TARGET_INNER_RADIUS
+        ]
 
     def distractors(self, condition: str) -> tuple[tuple[float, float], ...]:
         """Spot centres (m) of the other balls, in ``layout.balls[1:]`` order."""

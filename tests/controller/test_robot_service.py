@@ -140,6 +140,7 @@ def test_teleop_episode_over_zenoh_streams_every_sample(robot, bus) -> None:
         ended = watch.ended()
         watch.close()
     assert ended.outcome is Outcome.SUCCESS
+    assert ended.detail["ball_in"] == "up"  # where the ball ended, in the task's words
     episode = ended.episode
     samples = [s for s in watch.samples if s.episode == episode]
     seqs = np.array([s.seq for s in samples])

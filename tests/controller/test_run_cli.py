@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from bivla.robot_client import EpisodeResult
-from services.controller.run_cli import chunk_summary, summary
+from services.controller.run_cli import _report, chunk_summary, summary
 
 
 def result(outcome: str, phases: dict[str, float], **detail) -> EpisodeResult:
@@ -25,3 +25,30 @@ def test_rates_and_chunk_figures_over_episodes() -> None:
         "rtt_worst_p99_ms": 400.0,
         "watchdog_holds": 3,
     }
+
+
+def test_the_report_says_where_each_ball_ended(capsys) -> None:
+    import argparse
+    import json
+
+    results = [
+        result("success", {"pick": 1, "move": 2, "place": 3}, ball_x=0.2, ball_y=0.1,
+               ball_in="up"),
+        result("dropped", {"pick": 1}, ball_x=0.1, ball_y=0.0, ball_in=""),
+        result("success", {"pick": 1, "move": 2, "place": 3}, ball_x=0.2, ball_y=0.1,
+               ball_in="up"),
+        result("timeout", {}),  # a robot that does not report the ball
+    ]  # fmt: skip
+    for seed, r in enumerate(results):
+        r.seed = seed
+    args = argparse.Namespace(task="two-target", condition="up", clock="lockstep",
+                              policy=None, json=True)  # fmt: skip
+    _report(args, results)
+    report = json.loads(capsys.readouterr().out)
+    assert report["ball_in"] == {"none": 1, "unknown": 1, "up": 2}
+    assert report["episodes"][0]["final_ball_xy"] == [0.2, 0.1]
+    assert report["episodes"][1]["ball_in"] == []
+    assert "ball_in" not in report["episodes"][3]
+    args.json = False
+    _report(args, results)
+    assert "ball ended in: none 1, unknown 1, up 2" in capsys.readouterr().out

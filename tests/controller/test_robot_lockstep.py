@@ -1,0 +1,86 @@
+"""A lockstep robot: a reset settles a fixed number of ticks, then the scene waits for the start,
+so the ticks between the commands (which depend on how fast they arrive) change nothing."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from bivla.messages import ControlAction, ControlRequest, EventKind, RobotMode
+from services.controller.robot import SETTLE_TICKS, Robot
+from services.controller.robot_settings import RobotSettings
+
+TELEOP = ControlRequest(mode=RobotMode.TELEOP)
+
+
+class Recorder:
+    def __init__(self) -> None:
+        self.samples: list = []
+        self.events: list = []
+
+    def joints(self, sample) -> None:
+        self.samples.append(sample)
+
+    def frame(self, frame) -> None:
+        pass
+
+    def event(self, event) -> None:
+        self.events.append(event)
+
+
+def first_episode_ticks(idle_loops: int, ticks: int = 300) -> tuple[np.ndarray, int]:
+    """Follower angles of the first ``ticks`` episode ticks of two-target/up seed 3, after the
+    robot's loop ran ``idle_loops`` times between the reset and the start; and the start seq."""
+    outputs = Recorder()
+    robot = Robot(RobotSettings(clock="lockstep"), outputs)
+    try:
+        robot.execute(
+            ControlAction.RESET, ControlRequest(task="two-target", condition="up", seed=3)
+        )
+        robot.run(threading.Event(), max_ticks=idle_loops)
+        start_seq = robot.seq
+        robot.execute(ControlAction.START, TELEOP)
+        for _ in range(ticks):
+            robot.tick()
+    finally:
+        robot.close()
+    mine = [s for s in outputs.samples if s.episode is not None]
+    return np.array([s.follower[0] for s in mine]), start_seq
+
+
+def test_idle_loops_between_reset_and_start_do_not_change_the_episode() -> None:
+    quick, quick_seq = first_episode_ticks(idle_loops=0)
+    slow, slow_seq = first_episode_ticks(idle_loops=37)
+    assert quick_seq == slow_seq, "an idle lockstep robot advanced its scene"
+    assert quick_seq % 10 == 0, "the episode does not start on a camera frame"
+    np.testing.assert_array_equal(quick, slow)
+
+
+def test_a_reset_settles_a_fixed_number_of_ticks_on_a_camera_frame() -> None:
+    outputs = Recorder()
+    robot = Robot(RobotSettings(clock="lockstep"), outputs)
+    try:
+        robot.tick()  # seq no longer on a camera frame
+        before = robot.seq
+        robot.execute(ControlAction.RESET, ControlRequest(seed=1))
+        settled = robot.seq - before
+        assert SETTLE_TICKS <= settled < SETTLE_TICKS + 10 and robot.seq % 10 == 0
+        assert len(outputs.samples) == robot.seq  # every settle tick was published
+    finally:
+        robot.close()
+
+
+def test_an_idle_lockstep_robot_still_reports_mode_changes() -> None:
+    outputs = Recorder()
+    robot = Robot(RobotSettings(clock="lockstep"), outputs)
+    try:
+        robot.run(threading.Event(), max_ticks=3)
+        robot.execute(ControlAction.ESTOP, ControlRequest())
+        seq = robot.seq
+        robot.run(threading.Event(), max_ticks=3)
+        assert robot.seq == seq
+        changed = [e for e in outputs.events if e.kind is EventKind.MODE_CHANGED]
+        assert changed[-1].mode is RobotMode.FAULT
+    finally:
+        robot.close()
