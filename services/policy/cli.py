@@ -43,6 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--state-noise", type=float, default=0.0, metavar="SIGMA",
                    help="Gaussian noise on the normalised follower state of every training "
                    "sample, in dataset stds (0: off)")  # fmt: skip
+    p.add_argument("--image-shift", type=int, default=0, metavar="PX",
+                   help="random-shift augmentation: translate every training image by up to "
+                   "PX pixels in x and y (0: off)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="auto", help="auto (cuda if present, else cpu), cpu, cuda")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (1: see bench notes)")
@@ -95,7 +98,7 @@ def train_config_from(args: argparse.Namespace) -> Any:
         steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
         save_every=args.save_every, device=args.device, threads=args.threads,
         lr_decay_steps=default_lr_decay_steps(args.steps) if decay is None else decay,
-        state_noise=args.state_noise,
+        state_noise=args.state_noise, image_shift=args.image_shift,
     )  # fmt: skip
 
 

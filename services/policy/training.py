@@ -48,6 +48,8 @@ shipped checkpoint's recipe (4000 constant + 1200 decayed steps). Measured: the 
 
 MAX_STATE_NOISE = 2.0
 """Largest ``state_noise`` accepted: beyond two stds the state carries next to nothing."""
+MAX_IMAGE_SHIFT = 16
+"""Largest ``image_shift`` accepted, px (the images are 160 x 90 by default)."""
 
 
 def default_lr_decay_steps(steps: int) -> int:
@@ -75,6 +77,10 @@ class TrainConfig:
             clean: meant to teach the policy to steer back to the demonstrations from a state a
             little off them rather than follow its own drift. On the shipped run's data it did
             not help (measured in services/policy/README.md).
+        image_shift: random translation of every training image by up to this many pixels
+            in x and y (edge pixels repeated; each sample and camera its own shift; 0: off):
+            the random-shift augmentation of DrQ, so the policy reads where the ball and the
+            gripper are from the picture rather than from the exact pixels of the demos.
     """
 
     steps: int = 3000
@@ -92,8 +98,13 @@ class TrainConfig:
     lr_decay_steps: int = 0
     lr_min_ratio: float = 0.05
     state_noise: float = 0.0
+    image_shift: int = 0
 
     def __post_init__(self) -> None:
+        if not 0 <= self.image_shift <= MAX_IMAGE_SHIFT:
+            raise PolicyConfigError(
+                f"image_shift={self.image_shift}: must be in [0, {MAX_IMAGE_SHIFT}] px"
+            )
         if not 0.0 <= self.state_noise <= MAX_STATE_NOISE:
             raise PolicyConfigError(
                 f"state_noise={self.state_noise}: must be in [0, {MAX_STATE_NOISE}] (dataset stds)"
@@ -191,6 +202,23 @@ def perturb_state(batch: PolicyBatch, sigma: float) -> PolicyBatch:
     if sigma == 0.0:
         return batch
     return replace(batch, state=batch.state + sigma * torch.randn_like(batch.state))
+
+
+def shift_images(batch: PolicyBatch, pixels: int) -> PolicyBatch:
+    """``batch`` with every image (B, N_cam, 3, H, W) translated by a random integer offset in
+    ``[-pixels, pixels]`` px along each axis (torch's global RNG), the border filled by
+    repeating edge pixels; state, text and targets untouched. ``pixels == 0``: ``batch``."""
+    if pixels == 0:
+        return batch
+    images = batch.images
+    b, n, c, h, w = images.shape
+    flat = images.reshape(b * n, c, h, w)
+    padded = torch.nn.functional.pad(flat, (pixels,) * 4, mode="replicate")
+    dx, dy = torch.randint(0, 2 * pixels + 1, (2, b * n)).tolist()
+    crops = [
+        padded[i, :, y : y + h, x : x + w] for i, (x, y) in enumerate(zip(dx, dy, strict=True))
+    ]
+    return replace(batch, images=torch.stack(crops).reshape(b, n, c, h, w))
 
 
 def _step(model: BiVLAModel, optimizer: torch.optim.Optimizer, batch: Any, clip: float) -> dict:
@@ -369,6 +397,7 @@ class _Run:
         for samples in loader:
             batch = collate(samples, self.config, self.stats, embeddings, device)
             batch = perturb_state(batch, self.train.state_noise)
+            batch = shift_images(batch, self.train.image_shift)
             lr_scale = set_learning_rates(self.optimizer, self.train, step)
             losses = _step(self.model, self.optimizer, batch, self.train.grad_clip)
             step, done = step + 1, done + len(samples)

@@ -26,11 +26,14 @@ def test_train_decays_the_last_quarter_unless_told(tmp_path: Path) -> None:
     assert train_config_from(told).lr_scale(5199) == 1.0  # constant
 
 
-def test_train_state_noise_is_off_unless_told(tmp_path: Path) -> None:
+def test_train_state_noise_and_image_shift_are_off_unless_told(tmp_path: Path) -> None:
     base = ["train", "--dataset", "a", "--out", str(tmp_path)]
     assert train_config_from(build_parser().parse_args(base)).state_noise == 0.0
     told = build_parser().parse_args([*base, "--state-noise", "0.1"])
     assert train_config_from(told).state_noise == 0.1
+    assert train_config_from(build_parser().parse_args(base)).image_shift == 0
+    told = build_parser().parse_args([*base, "--image-shift", "4"])
+    assert train_config_from(told).image_shift == 4
 
 
 def test_a_decay_longer_than_the_run_is_a_one_line_error(tmp_path: Path, capsys) -> None:

@@ -20,7 +20,13 @@ from services.policy.errors import CheckpointError, DatasetError, PolicyConfigEr
 from services.policy.modeling.act import PolicyBatch
 from services.policy.processing import compute_stats
 from services.policy.synthetic import SyntheticDabi
-from services.policy.training import LOG_FILE, TrainConfig, perturb_state, train
+from services.policy.training import (
+    LOG_FILE,
+    TrainConfig,
+    perturb_state,
+    shift_images,
+    train,
+)
 
 
 def _fit(config: PolicyConfig, dataset, out: Path, steps: int, resume: bool = False, **train_args):
@@ -150,6 +156,43 @@ def test_training_with_state_noise_feeds_the_model_noisy_states(tmp_path: Path) 
     assert noisy.history[0]["l1"] != clean.history[0]["l1"]
     saved = json.loads((tmp_path / "noisy" / "config.json").read_text())
     assert saved["training"]["state_noise"] == 0.3
+
+
+def test_image_shift_translates_each_image_by_at_most_the_pixels() -> None:
+    h, w = 6, 8
+    # every pixel distinct: row * 100 + column, in each channel
+    ramp = (torch.arange(h)[:, None] * 100 + torch.arange(w)[None, :]).float()
+    images = ramp.expand(3, 2, 3, h, w).clone()  # (B=3, N_cam=2, 3, H, W)
+    batch = PolicyBatch(torch.zeros(3, 15), images, None, torch.zeros(3, 2, 15), None)
+    assert shift_images(batch, 0) is batch
+    torch.manual_seed(1)
+    shifted = shift_images(batch, 2)
+    assert shifted.images.shape == images.shape and shifted.state is batch.state
+    offsets = set()
+    for picture in shifted.images.reshape(6, 3, h, w):
+        # the centre pixel (3, 4) now shows the original at (3 + dy, 4 + dx)
+        value = int(picture[0, 3, 4])
+        dy, dx = value // 100 - 3, value % 100 - 4
+        assert -2 <= dy <= 2 and -2 <= dx <= 2
+        clamp_rows = (torch.arange(h) + dy).clamp(0, h - 1)
+        clamp_cols = (torch.arange(w) + dx).clamp(0, w - 1)
+        expected = ramp[clamp_rows][:, clamp_cols]  # edges repeated
+        assert torch.equal(picture[1], expected)
+        offsets.add((dy, dx))
+    assert len(offsets) > 1, "every image got the same shift"
+    assert torch.equal(batch.images, images)  # the input batch is not modified
+    with pytest.raises(PolicyConfigError, match="image_shift=17"):
+        TrainConfig(image_shift=17)
+
+
+def test_training_with_image_shift_feeds_the_model_shifted_images(tmp_path: Path) -> None:
+    dataset = SyntheticDabi(size=4, image_size=(32, 18))
+    clean = _fit(tiny_config(), dataset, tmp_path / "clean", steps=1, batch_size=2)
+    shifted = _fit(tiny_config(), dataset, tmp_path / "shifted", steps=1, batch_size=2,
+                   image_shift=3)  # fmt: skip
+    assert shifted.history[0]["l1"] != clean.history[0]["l1"]
+    saved = json.loads((tmp_path / "shifted" / "config.json").read_text())
+    assert saved["training"]["image_shift"] == 3
 
 
 class _CtrlCAt(SyntheticDabi):
