@@ -10,6 +10,7 @@ imports zenoh: :mod:`services.controller.transport` supplies the outputs and lin
 from __future__ import annotations
 
 import collections
+import dataclasses
 import logging
 import threading
 import time
@@ -55,6 +56,9 @@ the next episode starts on a camera frame. A lockstep scene then waits, frozen, 
 the ticks between a reset and a start do not depend on how fast the commands arrive, so an
 episode's outcome depends only on (policy, task, condition, seed) -- over Zenoh (`bivla run`)
 as in-process (`bivla eval`)."""
+IDLE_FRAME_LOOPS: Final = 100
+"""A waiting lockstep scene re-sends its last frames every this many loop passes (0.1 s of wall
+time), so a viewer that joins between episodes sees the scene."""
 
 
 class Outputs(Protocol):
@@ -157,7 +161,7 @@ class Robot(RobotCommands):
                 timer.wait()
                 self.commands.drain(self.execute)
                 if s.clock == "lockstep" and self.episode is None:
-                    self._note_mode()  # a lockstep scene waits, settled, for its start
+                    self._wait_for_start(resend_frames=ticks % IDLE_FRAME_LOOPS == 0)
                 else:
                     self.tick()
                 timer.done()
@@ -211,6 +215,14 @@ class Robot(RobotCommands):
                 reason=controller.fault_reason or "",
             )
             self._publish_status()
+
+    def _wait_for_start(self, resend_frames: bool) -> None:
+        """A loop pass of a waiting lockstep scene: no tick, only mode changes and (when told)
+        the last frames again, outside any episode."""
+        self._note_mode()
+        if resend_frames:
+            for frame in self.frames.latest().values():
+                self.outputs.frame(dataclasses.replace(frame, episode=None))
 
     def settle(self) -> None:
         """Lockstep only: tick :data:`SETTLE_TICKS` idle (or a few more, so the next episode

@@ -18,12 +18,13 @@ class Recorder:
     def __init__(self) -> None:
         self.samples: list = []
         self.events: list = []
+        self.frames: list = []
 
     def joints(self, sample) -> None:
         self.samples.append(sample)
 
     def frame(self, frame) -> None:
-        pass
+        self.frames.append(frame)
 
     def event(self, event) -> None:
         self.events.append(event)
@@ -84,3 +85,18 @@ def test_an_idle_lockstep_robot_still_reports_mode_changes() -> None:
         assert changed[-1].mode is RobotMode.FAULT
     finally:
         robot.close()
+
+
+def test_a_waiting_lockstep_scene_resends_its_last_frames_outside_episodes() -> None:
+    outputs = Recorder()
+    robot = Robot(RobotSettings(clock="lockstep"), outputs)
+    try:
+        robot.execute(ControlAction.RESET, ControlRequest(seed=1))
+        settled = list(robot.frames.latest().values())
+        outputs.frames.clear()
+        robot.run(threading.Event(), max_ticks=200)  # passes 0 and 100 re-send
+    finally:
+        robot.close()
+    assert len(outputs.frames) == 2 * len(settled) == 4
+    assert {f.seq for f in outputs.frames} == {f.seq for f in settled}
+    assert all(f.episode is None for f in outputs.frames)
