@@ -42,14 +42,27 @@ def open_session(settings: BusSettings | None = None) -> Iterator[zenoh.Session]
     try:
         session = zenoh.open(zenoh_config(settings))
     except zenoh.ZError as exc:
-        hint = ""
-        if settings.mode == "client":
-            hint = (
-                f" (no router at {', '.join(settings.connect)} within "
-                f"{settings.connect_timeout_ms} ms? start one with `bivla router`)"
-            )
-        raise BusError(f"cannot open a Zenoh {settings.mode} session{hint}: {exc}") from None
+        raise BusError(
+            f"cannot open a Zenoh {settings.mode} session{_hint(settings, str(exc))}: {exc}"
+        ) from None
     try:
         yield session
     finally:
         session.close()
+
+
+def _hint(settings: BusSettings, error: str) -> str:
+    """What the user can do about a session that did not open."""
+    if "Address already in use" in error:
+        listen = ", ".join(settings.listen)
+        return (
+            f" ({listen or 'the port'} is taken: is another router, `bivla up` or `bivla run` "
+            "using it? stop it or pick another port: `--port` of bivla up/run, `--listen` of "
+            "bivla router)"
+        )
+    if settings.mode == "client":
+        return (
+            f" (no router at {', '.join(settings.connect)} within "
+            f"{settings.connect_timeout_ms} ms? start one with `bivla router`)"
+        )
+    return ""

@@ -173,6 +173,14 @@ def test_a_client_without_router_fails_with_a_hint() -> None:
         pass
 
 
+def test_a_router_on_a_taken_port_says_what_to_do(router_endpoint: str) -> None:
+    settings = BusSettings(mode="router", listen=[router_endpoint])  # the fixture's router
+    with pytest.raises(BusError, match="is taken: is another router") as caught:
+        with open_session(settings):
+            pass
+    assert router_endpoint in str(caught.value) and "--port" in str(caught.value)
+
+
 def _run_echo(bus_env: dict[str, str], *args: str) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-m", "bivla.cli.main", "echo", "bivla/**", *args],
