@@ -149,8 +149,9 @@ class Robot(RobotCommands):
         max_ticks: int | None = None,
         progress: Callable[[], None] | None = None,
     ) -> None:
-        """Tick until ``stop`` is set (or ``max_ticks`` ticks ran); ``progress`` is called
-        every 100 ticks (the service's heartbeat)."""
+        """Tick until ``stop`` is set (or ``max_ticks`` loop passes ran); ``progress`` is called
+        every 100 passes (the service's heartbeat). A lockstep robot does not tick between
+        episodes: its scene waits, settled by the reset, for the start."""
         timer, ticks, s = self.timer, 0, self.settings
         thread = LoopThread(s.loop_nice, s.loop_cpu)
         with frozen_heap(s.clock == "realtime"):
