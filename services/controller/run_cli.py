@@ -88,7 +88,9 @@ def _episodes(session, args: argparse.Namespace, language: bool, say) -> list[An
             result.seed = seed  # type: ignore[attr-defined]
             results.append(result)
             done = f"[{len(results)}/{args.seeds}]"
-            say(f"{done} seed {seed}: {result.outcome} phases {sorted(result.phases)}")
+            where = _ball(result.detail).get("ball_in")
+            ball = "" if where is None else f", ball in {','.join(where) or 'no target'}"
+            say(f"{done} seed {seed}: {result.outcome} phases {sorted(result.phases)}{ball}")
     return results
 
 

@@ -30,3 +30,7 @@ def test_bivla_run_drives_a_lockstep_episode_to_an_outcome(tmp_path: Path) -> No
     assert set(report["rates"]) == {"pick", "move", "place", "overall"}
     assert "policy" in result.stderr  # the launcher prefixed the policy server's log
     assert f"seed {episode['seed']}: {episode['outcome']}" in result.stderr  # progress
+    assert len(episode["final_ball_xy"]) == 2 and isinstance(episode["ball_in"], list)
+    where = ",".join(episode["ball_in"]) or "no target"
+    assert f"ball in {where}" in result.stderr
+    assert sum(report["ball_in"].values()) == 1
