@@ -80,7 +80,9 @@ class TrainConfig:
         image_shift: random translation of every training image by up to this many pixels
             in x and y (edge pixels repeated; each sample and camera its own shift; 0: off):
             the random-shift augmentation of DrQ, so the policy reads where the ball and the
-            gripper are from the picture rather than from the exact pixels of the demos.
+            gripper are from the picture rather than from the exact pixels of the demos. On the
+            shipped run's data 4 px raised Two-Target and lowered Two-Source (measured in
+            services/policy/README.md).
     """
 
     steps: int = 3000
