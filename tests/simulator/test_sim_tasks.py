@@ -80,3 +80,14 @@ def test_three_ball_puts_distractors_on_the_other_source_and_beyond() -> None:
     other = np.asarray(task.source("up").xy)
     assert np.linalg.norm(cell.ball("distractor1").pos[:2] - other) <= BALL_JITTER
     assert episode.source_xy[1] < 0
+
+
+def test_targets_holding_names_the_conditions_whose_target_holds_a_point() -> None:
+    two_target, two_source = make_task("two-target"), make_task("two-source")
+    up, down = two_target.target("up").xy, two_target.target("down").xy
+    assert two_target.targets_holding(up) == ["up"]
+    assert two_target.targets_holding((down[0] + 0.03, down[1])) == ["down"]  # inside 3.5 cm
+    assert two_target.targets_holding((down[0] + 0.04, down[1])) == []
+    assert two_target.targets_holding((*two_target.source("up").xy, 0.02)) == []  # (x, y, z)
+    # Two-Source has one target for both conditions
+    assert two_source.targets_holding(two_source.target("up").xy) == ["up", "down"]
