@@ -3,7 +3,9 @@ so the ticks between the commands (which depend on how fast they arrive) change 
 
 from __future__ import annotations
 
+import contextlib
 import threading
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -30,12 +32,21 @@ class Recorder:
         self.events.append(event)
 
 
-def first_episode_ticks(idle_loops: int, ticks: int = 300) -> tuple[np.ndarray, int]:
-    """Follower angles of the first ``ticks`` episode ticks of two-target/up seed 3, after the
-    robot's loop ran ``idle_loops`` times between the reset and the start; and the start seq."""
+@contextlib.contextmanager
+def lockstep_robot() -> Iterator[tuple[Robot, Recorder]]:
+    """A lockstep robot whose outputs land in a :class:`Recorder`; closed after."""
     outputs = Recorder()
     robot = Robot(RobotSettings(clock="lockstep"), outputs)
     try:
+        yield robot, outputs
+    finally:
+        robot.close()
+
+
+def first_episode_ticks(idle_loops: int, ticks: int = 300) -> tuple[np.ndarray, int]:
+    """Follower angles of the first ``ticks`` episode ticks of two-target/up seed 3, after the
+    robot's loop ran ``idle_loops`` times between the reset and the start; and the start seq."""
+    with lockstep_robot() as (robot, outputs):
         robot.execute(
             ControlAction.RESET, ControlRequest(task="two-target", condition="up", seed=3)
         )
@@ -44,8 +55,6 @@ def first_episode_ticks(idle_loops: int, ticks: int = 300) -> tuple[np.ndarray, 
         robot.execute(ControlAction.START, TELEOP)
         for _ in range(ticks):
             robot.tick()
-    finally:
-        robot.close()
     mine = [s for s in outputs.samples if s.episode is not None]
     return np.array([s.follower[0] for s in mine]), start_seq
 
@@ -59,23 +68,17 @@ def test_idle_loops_between_reset_and_start_do_not_change_the_episode() -> None:
 
 
 def test_a_reset_settles_a_fixed_number_of_ticks_on_a_camera_frame() -> None:
-    outputs = Recorder()
-    robot = Robot(RobotSettings(clock="lockstep"), outputs)
-    try:
+    with lockstep_robot() as (robot, outputs):
         robot.tick()  # seq no longer on a camera frame
         before = robot.seq
         robot.execute(ControlAction.RESET, ControlRequest(seed=1))
         settled = robot.seq - before
         assert SETTLE_TICKS <= settled < SETTLE_TICKS + 10 and robot.seq % 10 == 0
         assert len(outputs.samples) == robot.seq  # every settle tick was published
-    finally:
-        robot.close()
 
 
 def test_an_idle_lockstep_robot_still_reports_mode_changes() -> None:
-    outputs = Recorder()
-    robot = Robot(RobotSettings(clock="lockstep"), outputs)
-    try:
+    with lockstep_robot() as (robot, outputs):
         robot.run(threading.Event(), max_ticks=3)
         robot.execute(ControlAction.ESTOP, ControlRequest())
         seq = robot.seq
@@ -83,20 +86,14 @@ def test_an_idle_lockstep_robot_still_reports_mode_changes() -> None:
         assert robot.seq == seq
         changed = [e for e in outputs.events if e.kind is EventKind.MODE_CHANGED]
         assert changed[-1].mode is RobotMode.FAULT
-    finally:
-        robot.close()
 
 
 def test_a_waiting_lockstep_scene_resends_its_last_frames_outside_episodes() -> None:
-    outputs = Recorder()
-    robot = Robot(RobotSettings(clock="lockstep"), outputs)
-    try:
+    with lockstep_robot() as (robot, outputs):
         robot.execute(ControlAction.RESET, ControlRequest(seed=1))
         settled = list(robot.frames.latest().values())
         outputs.frames.clear()
         robot.run(threading.Event(), max_ticks=200)  # passes 0 and 100 re-send
-    finally:
-        robot.close()
     assert len(outputs.frames) == 2 * len(settled) == 4
     assert {f.seq for f in outputs.frames} == {f.seq for f in settled}
     assert all(f.episode is None for f in outputs.frames)
