@@ -109,14 +109,14 @@ class Settings:
 
 
 def quick_settings(**changes: Any) -> Settings:
-    """``--quick``: 1 demo per condition, 2 trials per condition, tiny model, 3 s trials."""
+    """``--quick``: 1 demo per condition, 1 trial per condition, tiny model, 1 s trials."""
     values: dict[str, Any] = dict(
         quick=True,
         demos=1,
-        trials=2,
-        steps=30,
+        trials=1,
+        steps=20,
         batch_size=4,
-        time_limit=3.0,
+        time_limit=1.0,
         swap=False,
         workers=0,
         model=QUICK_MODEL,

@@ -5,6 +5,12 @@ MuJoCo reads ``MUJOCO_GL`` once, at import. Rendering on these CPU machines goes
 OSMesa is used instead. A ``MUJOCO_GL`` set by the user is left alone (set ``MUJOCO_GL=osmesa``
 by hand where EGL is installed but broken). :mod:`services.simulator` calls :func:`configure` on
 import, so any of its modules may import ``mujoco`` afterwards.
+
+Mesa's software rasteriser (llvmpipe) is told to draw on the calling thread
+(``LP_NUM_THREADS=0``) unless the user set it: for the project's small frames its raster threads
+cost more in hand-offs than they gain. Measured on the 2-core VM, one overhead + gripper pair:
+5.6 -> 3.3 ms at 224x126, 11.7 -> 8.2 ms at 640x360; a lockstep teleop episode 1.7x faster in
+wall time. A GPU's EGL driver ignores the variable.
 """
 
 from __future__ import annotations
@@ -15,7 +21,8 @@ import os
 
 def configure() -> str:
     """Set ``MUJOCO_GL`` (``egl``, else ``osmesa`` if only OSMesa exists) unless already set;
-    return the backend in use."""
+    return the backend in use. Also defaults ``LP_NUM_THREADS`` to 0 (see the module doc)."""
+    os.environ.setdefault("LP_NUM_THREADS", "0")
     if "MUJOCO_GL" not in os.environ:
         egl = ctypes.util.find_library("EGL") is not None
         osmesa = ctypes.util.find_library("OSMesa") is not None

@@ -25,6 +25,8 @@ from bivla.messages import (
 )
 
 pytestmark = [pytest.mark.network, pytest.mark.slow]
+HELD_S = 2.0
+"""Sim time (s) the watchdog test watches the follower hold before it stops the episode."""
 
 
 def wait_for_token(session, service: str, timeout: float = 60.0) -> None:
@@ -125,6 +127,15 @@ class Watch:
                 return done[-1]
             time.sleep(0.05)
         raise TimeoutError("no episode_ended event")
+
+    def first(self, kind: EventKind, timeout: float) -> Event:
+        """The first event of ``kind`` (waits up to ``timeout`` s for it)."""
+        deadline = time.monotonic() + timeout
+        while not (found := [e for e in self.events if e.kind is kind]):
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"no {kind.value} event within {timeout} s")
+            time.sleep(0.02)
+        return found[0]
 
     def close(self) -> None:
         for sub in self._subs:
@@ -238,16 +249,23 @@ def test_watchdog_holds_the_follower_when_the_policy_dies(robot, bus, router_end
                 time.sleep(0.02)
             policy.kill()
             policy.wait()
+            dog = watch.first(EventKind.WATCHDOG, timeout=30)
+            # Watch HELD_S of sim time in hold, then stop (the task's own time limit is
+            # tens of seconds away and would only repeat the same check).
+            while not [s for s in watch.samples if s.time > dog.time + HELD_S]:
+                assert time.monotonic() < deadline + 60, "the held episode stopped advancing"
+                time.sleep(0.05)
+            assert control(session, "stop").ok
             ended = watch.ended()
             watch.close()
     finally:
         stop(policy)
     story = [(e.kind.value, e.phase, e.outcome, e.reason) for e in watch.events]
-    dog = [e for e in watch.events if e.kind is EventKind.WATCHDOG]
-    assert dog and "holding the follower" in dog[0].reason, story
-    held = [s for s in watch.samples if s.episode == ended.episode and s.time > dog[0].time]
-    assert held and all(s.mode is RobotMode.HOLD for s in held[5:]), story
+    assert "holding the follower" in dog.reason, story
+    held = [s for s in watch.samples if s.episode == ended.episode and s.time > dog.time]
+    assert held[-1].time - held[0].time > HELD_S - 0.01
+    assert all(s.mode is RobotMode.HOLD for s in held[5:]), story
     angles = np.stack([s.follower[0, :4] for s in held])
     drift = np.abs(angles - angles[0]).max()
-    assert drift < 0.05, f"follower moved {drift:.3f} rad while holding"
-    assert ended.outcome in (Outcome.TIMEOUT, Outcome.DROPPED), story
+    assert drift < 0.05, f"follower moved {drift:.3f} rad in {HELD_S} s of holding"
+    assert ended.outcome is Outcome.STOPPED, story

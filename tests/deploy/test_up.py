@@ -99,13 +99,16 @@ def test_up_serves_http_survives_a_dead_policy_and_stops_cleanly(tmp_path: Path)
         assert said["encoder"] == "minilm"
         post(
             f"{base}/episodes",
-            {"task": "two-target", "condition": "up", "seed": 0, "mode": "autonomous"},
-        )
+            # The calm policy never finishes the task: a short limit ends it in a timeout.
+            {"task": "two-target", "condition": "up", "seed": 0, "mode": "autonomous",
+             "time_limit": 3.0},
+        )  # fmt: skip
         status = wait(
             lambda: (s := get(f"{base}/status"))["robot"]["last_outcome"] and s,
             240,
             "an episode outcome",
         )
+        assert status["robot"]["last_outcome"] == "timeout", status["robot"]
         assert status["robot"]["policy_model"].startswith("tiny-")
         os.kill(ours(port)["policy"], signal.SIGKILL)
         wait(

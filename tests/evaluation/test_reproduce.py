@@ -226,6 +226,6 @@ def test_the_results_page_sets_our_numbers_beside_the_papers(fakes: Fakes, tmp_p
     assert "Bi-VLA (MiniLM-Mix)" in page and "MiniLM in place of SigLIP" in page
     assert "## Language following: instruction swap" in page
     assert "## Skipped" in page and "bi-vla-siglip-two-target" in page
-    assert "bivla eval --policy" in page and "--time-limit 3 --method 'Bi-ACT'" in page
+    assert "bivla eval --policy" in page and "--time-limit 1 --method 'Bi-ACT'" in page
     assert "`bivla collect --task two-target --per-condition 1 --seed 0" in page
     assert "](out/eval/bi-act-two-target/two-target/table.md)" in page

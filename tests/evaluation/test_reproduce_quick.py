@@ -56,7 +56,7 @@ def test_reproduce_quick_runs_every_stage_and_reuses_them(tmp_path: Path) -> Non
         folder = out / name
         report = json.loads((folder / "eval.json").read_text())
         check_report(report)
-        assert report["overall"]["n"] == 4 and report["complete"]
+        assert report["overall"]["n"] == 2 and report["complete"]  # 1 trial per condition
         assert (folder / "table.md").read_text().startswith("### ")
         videos += len(list((folder / "videos").glob("*.mp4")))
         plots += (folder / "joints.png").exists()
