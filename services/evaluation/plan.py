@@ -114,7 +114,7 @@ def quick_settings(**changes: Any) -> Settings:
         quick=True,
         demos=1,
         trials=1,
-        steps=20,
+        steps=10,
         batch_size=4,
         time_limit=1.0,
         swap=False,
