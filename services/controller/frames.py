@@ -1,6 +1,10 @@
 """Camera frames of the robot: rendered every camera period of sim time, encoded, published.
 
-In ``lockstep`` rendering happens on the loop thread (every frame, deterministic). In
+In ``lockstep`` rendering happens on the loop thread (deterministic). A source may be told which
+frames to draw at once (``eager``, default all); the others only take their view of the scene
+(a tenth of a render's cost) and are drawn if :meth:`FrameSource.latest` asks for them before
+the next frame, e.g. for an observation: an evaluation without video draws one frame in ten,
+the same pixels as drawing all of them. In
 ``realtime`` the loop thread only copies the joint positions (a few microseconds) and a render
 thread draws and encodes them, so rendering never makes a 1 kHz tick late; if the render thread
 falls behind, the oldest pending snapshot is replaced (counted in ``skipped``).
@@ -76,6 +80,8 @@ class FrameSource:
         settings: size and encoding.
         publish: called with each new :class:`Frame` (from the loop or the render thread).
         asynchronous: render on a thread of its own (realtime) instead of the caller's.
+        eager: (not asynchronous) which frames, by seq, to draw and publish at once; the others
+            are drawn (and published) only when :meth:`latest` wants them. ``None``: all.
     """
 
     def __init__(
@@ -84,8 +90,11 @@ class FrameSource:
         settings: FrameSettings,
         publish: Callable[[Frame], None],
         asynchronous: bool,
+        eager: Callable[[int], bool] | None = None,
     ) -> None:
         self.settings = settings
+        self._eager = eager
+        self._deferred: Snapshot | None = None
         self.skipped = 0
         self.rendered = 0
         self._workcell = workcell
@@ -114,7 +123,12 @@ class FrameSource:
         snap = Snapshot(self._workcell.data.qpos.copy(), self._workcell.time, self._seq, episode)
         self._seq += 1
         if self._thread is None:
-            self._render(self._cameras, snap)
+            if self._eager is None or self._eager(snap.seq):
+                self._deferred = None
+                self._render(self._cameras, snap)
+            else:
+                self._take_views(self._cameras, snap)
+                self._deferred = snap
             return
         with self._lock:
             if self._pending is not None:
@@ -123,12 +137,24 @@ class FrameSource:
             self._lock.notify()
 
     def latest(self) -> dict[str, Frame]:
-        """The newest frame of each camera since the last :meth:`forget` (empty before)."""
+        """The newest frame of each camera since the last :meth:`forget` (empty before); a
+        frame taken but not drawn yet is drawn (and published) now."""
+        deferred, self._deferred = self._deferred, None
+        if deferred is not None:
+            self._draw(self._cameras, deferred)
         with self._lock:
             return {k: f for k, f in self._latest.items() if f.seq >= self._first}
 
+    def available(self) -> int:
+        """How many cameras :meth:`latest` would give now (draws nothing)."""
+        if self._deferred is not None:
+            return len(CAMERAS)
+        with self._lock:
+            return sum(f.seq >= self._first for f in self._latest.values())
+
     def forget(self) -> None:
         """The scene was reset: frames taken before now no longer show it."""
+        self._deferred = None
         with self._lock:
             self._first = self._seq
 
@@ -140,15 +166,23 @@ class FrameSource:
             )
 
     def _render(self, cameras, snap: Snapshot) -> None:
+        self._take_views(cameras, snap)
+        self._draw(cameras, snap)
+
+    def _take_views(self, cameras, snap: Snapshot) -> None:
         import mujoco
 
         data = cameras.workcell.data
         if data is not self._workcell.data:
             data.qpos[:] = snap.qpos
             mujoco.mj_forward(self._workcell.model, data)
+        for name in CAMERAS:
+            cameras.update(name)
+
+    def _draw(self, cameras, snap: Snapshot) -> None:
         frames = {
             name: encode_frame(
-                cameras.render(name), name, snap.time, snap.seq, snap.episode, self.settings
+                cameras.draw(name), name, snap.time, snap.seq, snap.episode, self.settings
             )
             for name in CAMERAS
         }

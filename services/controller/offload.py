@@ -118,6 +118,10 @@ class SharedFrameSource:
         self._seq += 1
         self._state.set_word(_Header.NEXT_FRAME, self._seq)
 
+    def available(self) -> int:
+        """How many cameras :meth:`latest` gives now."""
+        return len(self.latest())
+
     def latest(self) -> dict[str, Frame]:
         """The newest frame of each camera rendered for this scene (empty before). Called every
         tick: a frame is copied out of the block only when its seq changed."""

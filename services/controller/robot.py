@@ -75,6 +75,7 @@ class FrameSourceLike(Protocol):
 
     def capture(self, episode: str | None) -> None: ...
     def latest(self) -> dict[str, Frame]: ...
+    def available(self) -> int: ...
     def forget(self) -> None: ...
     def close(self) -> None: ...
 
@@ -254,10 +255,10 @@ class Robot(RobotCommands):
             asked_by, *reply = self._chunks.popleft()
             if asked_by is episode:  # a late reply to an earlier episode is dropped
                 self._receive(episode, *reply)
-        if len(self.frames.latest()) < 2:
+        if self.frames.available() < 2:
             # A new scene's render thread has not drawn yet (realtime): ask on a later tick.
             self.frames.capture(episode.info.id)
-            if len(self.frames.latest()) < 2:
+            if self.frames.available() < 2:
                 return
         observation = episode.want_request()
         if observation is None:

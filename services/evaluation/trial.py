@@ -153,8 +153,13 @@ class TrialRecorder:
         self.trajectory.follower.append([round(float(v), 5) for v in sample.follower[0]])
         self.trajectory.leader.append([round(float(v), 5) for v in sample.leader[0]])
 
+    def wants_frame(self, seq: int) -> bool:
+        """Whether camera frame ``seq`` goes into this trial's video (the frame source draws
+        the others only when an observation needs them)."""
+        return self.keep_frames and seq % self.video_every == 0
+
     def frame(self, frame: Frame) -> None:
-        if self.keep_frames and frame.episode is not None and frame.seq % self.video_every == 0:
+        if frame.episode is not None and self.wants_frame(frame.seq):
             self.frames.append(frame)
 
     def event(self, event: Event) -> None:
@@ -296,7 +301,17 @@ class TrialRunner:
         self.recorder = TrialRecorder()
         first = self.task.conditions[0]
         settings = robot_settings(task, first, executor)
-        self.robot = Robot(settings, self.recorder, self.link)
+        self.robot = Robot(settings, self.recorder, self.link, self._frame_source)
+
+    def _frame_source(self, workcell: Any, task: str, settings: Any) -> Any:
+        """Frames drawn only for the video and the observations (a trial without video draws
+        one in ten; the policy sees the same pixels)."""
+        from services.controller.frames import FrameSource
+
+        recorder = self.recorder
+        return FrameSource(
+            workcell, settings, recorder.frame, asynchronous=False, eager=recorder.wants_frame
+        )
 
     def run(self, spec: TrialSpec) -> TrialResult:
         """Run one trial to its outcome; write its video when the spec names a file.

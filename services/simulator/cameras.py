@@ -39,9 +39,14 @@ class Cameras:
         for role, name in CAMERAS.items():
             if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, name) < 0:
                 raise UnknownNameError(f"camera {role!r} ({name!r}) is not in the model")
+        # One renderer (scene + GL context) per camera, so a camera's scene can be taken now
+        # and drawn later (see :meth:`update` and :meth:`draw`).
+        self._renderers: dict[str, mujoco.Renderer] = {}
         try:
-            self._renderer = mujoco.Renderer(model, height=height, width=width)
+            for role in CAMERAS:
+                self._renderers[role] = mujoco.Renderer(model, height=height, width=width)
         except (mujoco.FatalError, RuntimeError, OSError, ImportError, AttributeError) as exc:
+            self.close()
             raise RenderError(
                 f"cannot create a {width}x{height} offscreen renderer with "
                 f"MUJOCO_GL={gl.configure()} ({exc}); try MUJOCO_GL=osmesa or egl"
@@ -49,18 +54,31 @@ class Cameras:
 
     def render(self, camera: str) -> NDArray[np.uint8]:
         """(H, W, 3) uint8 RGB image of camera role ``camera`` (``overhead`` or ``gripper``)."""
+        self.update(camera)
+        return self.draw(camera)
+
+    def update(self, camera: str) -> None:
+        """Take camera ``camera``'s view of the present sim state (cheap: no pixels yet)."""
         if camera not in CAMERAS:
             raise UnknownNameError(f"unknown camera {camera!r}; known: {sorted(CAMERAS)}")
-        self._renderer.update_scene(self.workcell.data, camera=CAMERAS[camera])
-        return self._renderer.render().copy()
+        self._renderers[camera].update_scene(self.workcell.data, camera=CAMERAS[camera])
+
+    def draw(self, camera: str) -> NDArray[np.uint8]:
+        """(H, W, 3) uint8 RGB image of the view last taken by :meth:`update` (the costly part:
+        the same pixels as rendering at the time of the update)."""
+        if camera not in CAMERAS:
+            raise UnknownNameError(f"unknown camera {camera!r}; known: {sorted(CAMERAS)}")
+        return self._renderers[camera].render().copy()
 
     def render_all(self) -> dict[str, NDArray[np.uint8]]:
         """Every camera role -> (H, W, 3) uint8 RGB image."""
         return {role: self.render(role) for role in CAMERAS}
 
     def close(self) -> None:
-        """Free the renderer's GL context."""
-        self._renderer.close()
+        """Free the renderers' GL contexts."""
+        for renderer in self._renderers.values():
+            renderer.close()
+        self._renderers.clear()
 
     def __enter__(self) -> Cameras:
         return self

@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from services.evaluation.evaluate import EvalConfig, plan_trials
-from services.evaluation.trial import EvaluationError, TrialRunner, TrialSpec, robot_settings
+from services.evaluation.trial import (
+    EvaluationError,
+    TrialRecorder,
+    TrialRunner,
+    TrialSpec,
+    robot_settings,
+)
 
 
 def test_plan_runs_every_condition_with_seeds_from_the_first(tmp_path: Path) -> None:
@@ -83,3 +89,11 @@ def test_the_replayed_demonstration_succeeds_deterministically_on_video(tmp_path
     assert info["codec"] == "h264" and info["frames"] >= 25 * first.duration_s - 2
     joints = np.asarray(first.joints.follower)
     assert joints.shape[1] == 5 and len(joints) == pytest.approx(20 * first.duration_s, abs=2)
+
+
+def test_the_recorder_wants_every_fourth_frame_only_for_a_video() -> None:
+    recorder = TrialRecorder(video_every=4)
+    recorder.begin(keep_frames=False)
+    assert not any(recorder.wants_frame(seq) for seq in range(8))
+    recorder.begin(keep_frames=True)
+    assert [seq for seq in range(9) if recorder.wants_frame(seq)] == [0, 4, 8]

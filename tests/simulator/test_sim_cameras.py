@@ -57,3 +57,18 @@ def test_leader_is_invisible(cell: Workcell) -> None:
 def test_unknown_camera(cell: Workcell) -> None:
     with Cameras(cell, (96, 128)) as cameras, pytest.raises(UnknownNameError, match="overhead"):
         cameras.render("side")
+
+
+def test_a_view_taken_now_draws_the_same_pixels_later(cell: Workcell) -> None:
+    with Cameras(cell, (96, 128)) as cameras:
+        now = cameras.render("overhead")
+        cameras.update("overhead")
+        pos = cell.ball().pos
+        cell.set_ball("ball", pos + np.array([0.0, -0.06, 0.0]))
+        cell.forward()
+        later = cameras.draw("overhead")  # the view of before the ball moved
+        moved = cameras.render("overhead")
+        cell.set_ball("ball", pos)
+        cell.forward()
+    np.testing.assert_array_equal(now, later)
+    assert np.abs(moved.astype(int) - now.astype(int)).sum() > 0
