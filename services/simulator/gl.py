@@ -8,9 +8,10 @@ import, so any of its modules may import ``mujoco`` afterwards.
 
 Mesa's software rasteriser (llvmpipe) is told to draw on the calling thread
 (``LP_NUM_THREADS=0``) unless the user set it: for the project's small frames its raster threads
-cost more in hand-offs than they gain. Measured on the 2-core VM, one overhead + gripper pair:
-5.6 -> 3.3 ms at 224x126, 11.7 -> 8.2 ms at 640x360; a lockstep teleop episode 1.7x faster in
-wall time. A GPU's EGL driver ignores the variable.
+cost more in hand-offs than they gain. `bivla sim check --json` on the 2-core VM, twice each,
+against ``LP_NUM_THREADS=2`` (Mesa's own choice there): a 128x96 camera 1.4-1.6 ms instead of
+2.8-3.6 ms, both cameras at 100 Hz 3.7x realtime instead of 1.6-1.9x. A GPU's EGL driver
+ignores the variable.
 """
 
 from __future__ import annotations
