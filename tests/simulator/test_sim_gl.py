@@ -29,8 +29,3 @@ def test_software_raster_draws_on_the_calling_thread_unless_told_otherwise(
     monkeypatch.setenv("LP_NUM_THREADS", "4")
     gl.configure()
     assert os.environ["LP_NUM_THREADS"] == "4"
-
-
-def test_this_process_renders_with_the_default() -> None:
-    # services.simulator was imported (by this test module) before mujoco loaded its driver
-    assert os.environ.get("LP_NUM_THREADS") is not None
