@@ -23,7 +23,8 @@ def cell() -> Workcell:
 
 def run(cell: Workcell, eager, captures: int = 6, ask_at: tuple[int, ...] = ()) -> tuple:
     """Capture ``captures`` frames 10 ms apart (the ball moving), asking for the latest after
-    the captures numbered in ``ask_at``; -> (published, asked-for frames, source)."""
+    the captures numbered in ``ask_at``, once the ball moved on again (as it does in the ticks
+    before an observation); -> (published, asked-for frames, source)."""
     published: list[Frame] = []
     asked: list[dict[str, Frame]] = []
     source = FrameSource(cell, SETTINGS, published.append, asynchronous=False, eager=eager)
@@ -34,7 +35,9 @@ def run(cell: Workcell, eager, captures: int = 6, ask_at: tuple[int, ...] = ()) 
             cell.forward()
             source.capture("ep")
             if i in ask_at:
-                asked.append(source.latest())
+                cell.set_ball("ball", pos + np.array([0.0, -0.01 * i - 0.005, 0.0]))
+                cell.forward()
+                asked.append(source.latest())  # drawn now, showing the capture's scene
     finally:
         source.close()
         cell.set_ball("ball", pos)
