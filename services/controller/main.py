@@ -49,6 +49,7 @@ def serve(args: argparse.Namespace) -> int:
         outbox = Outbox(session, settings.robot)
         policy = PolicyLink(session, settings.policy_timeout_s)
         outputs, frames, streamer = outbox, None, None
+        frames_wanted = outbox.frames_wanted  # lockstep: draw unwatched frames only when asked
         if settings.clock == "realtime":
             # publishing and rendering in a second process: they never hold the loop's GIL
             streamer = stack.enter_context(
@@ -60,7 +61,7 @@ def serve(args: argparse.Namespace) -> int:
                 )
             )
             outputs, frames = streamer.outputs(outbox.event), streamer.frame_source
-        robot = Robot(settings, outputs, policy, frames)
+        robot = Robot(settings, outputs, policy, frames, frames_wanted)
         handler = ControlHandler(
             session, robot.submit, robot.status_snapshot, settings.language_timeout_s
         )

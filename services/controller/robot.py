@@ -103,11 +103,15 @@ class Robot(RobotCommands):
         outputs: Outputs,
         policy: PolicyLink | None = None,
         frames: FrameFactory | None = None,
+        frames_wanted: Callable[[], bool] | None = None,
     ) -> None:
         """``frames`` builds each scene's frame source (default: render in this process, on
-        the loop thread in lockstep and on a render thread in realtime)."""
+        the loop thread in lockstep and on a render thread in realtime). ``frames_wanted``
+        (lockstep, default frame source): whether anyone takes the frames now; while it says
+        no, a frame is drawn only for an observation (the same pixels, a tenth of the cost)."""
         self.settings = settings
         self._frames_factory = frames
+        self._frames_wanted = frames_wanted
         self.outputs = outputs
         self.policy = policy
         self.commands = CommandQueue()
@@ -378,11 +382,13 @@ class Robot(RobotCommands):
         scene, settings = self.scene, self.settings.frame_settings()
         if self._frames_factory is not None:
             return self._frames_factory(scene.workcell, scene.info.task, settings)
+        wanted = self._frames_wanted
         return FrameSource(
             scene.workcell,
             settings,
             self.outputs.frame,
             asynchronous=self.settings.clock == "realtime",
+            eager=None if wanted is None else lambda _seq: wanted(),
         )
 
     def close(self) -> None:

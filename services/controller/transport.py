@@ -56,10 +56,30 @@ class Outbox:
             name: session.declare_publisher(keys.camera(name, robot), congestion_control=block)
             for name in CAMERAS
         }
+        # cameras someone subscribes to, kept by zenoh's matching listeners (no call into
+        # zenoh on the loop thread)
+        self._watched: set[str] = set()
+        self._matching = [
+            publisher.declare_matching_listener(self._matching_changed(name))
+            for name, publisher in self._cameras.items()
+        ]
         self._inbox: Inbox[Message] = Inbox(capacity)
         self.published = 0
         self._thread = threading.Thread(target=self._run, name="outbox", daemon=True)
         self._thread.start()
+
+    def _matching_changed(self, camera: str) -> Callable[[zenoh.MatchingStatus], None]:
+        def changed(status: zenoh.MatchingStatus) -> None:
+            if status.matching:
+                self._watched.add(camera)
+            else:
+                self._watched.discard(camera)
+
+        return changed
+
+    def frames_wanted(self) -> bool:
+        """Whether a subscriber takes either camera's frames now (a recorder, a viewer)."""
+        return bool(self._watched)
 
     @property
     def dropped(self) -> int:
@@ -98,6 +118,8 @@ class Outbox:
         """Publish what is queued (up to 2 s), then undeclare."""
         self._inbox.close()
         self._thread.join(2.0)
+        for listener in self._matching:
+            listener.undeclare()
         for publisher in (self._joints, self._events, *self._cameras.values()):
             publisher.undeclare()
 

@@ -9,7 +9,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from bivla.messages import ControlAction, ControlRequest, EventKind, RobotMode
+from bivla.messages import ActionChunk, ControlAction, ControlRequest, EventKind, RobotMode
 from services.controller.robot import SETTLE_TICKS, Robot
 from services.controller.robot_settings import RobotSettings
 
@@ -97,3 +97,52 @@ def test_a_waiting_lockstep_scene_resends_its_last_frames_outside_episodes() -> 
     assert len(outputs.frames) == 2 * len(settled) == 4
     assert {f.seq for f in outputs.frames} == {f.seq for f in settled}
     assert all(f.episode is None for f in outputs.frames)
+
+
+class AnsweringLink:
+    """Keeps every observation; answers with a chunk that holds the follower where it is."""
+
+    def __init__(self) -> None:
+        self.observations: list = []
+
+    def submit(self, observation, done) -> None:
+        raise AssertionError("lockstep robots ask and wait")
+
+    def request(self, observation, timeout) -> ActionChunk:
+        self.observations.append(observation)
+        rows = np.tile(np.concatenate([observation.follower[0], np.zeros(10)]), (50, 1))
+        return ActionChunk(seq=observation.seq, time=observation.time, dt=0.01, actions=rows,
+                           model_id="hold")  # fmt: skip
+
+
+def autonomous_run(watched: bool, ticks: int = 350) -> tuple[list, Recorder, int]:
+    """``ticks`` autonomous ticks of two-target/up seed 2 while ``frames_wanted`` says
+    ``watched``; -> (observations, outputs, frames rendered)."""
+    link, outputs = AnsweringLink(), Recorder()
+    robot = Robot(RobotSettings(clock="lockstep"), outputs, link, frames_wanted=lambda: watched)
+    try:
+        robot.execute(ControlAction.RESET, ControlRequest(task="two-target", seed=2))
+        robot.execute(ControlAction.START, ControlRequest(mode=RobotMode.AUTONOMOUS))
+        for _ in range(ticks):
+            robot.tick()
+        return link.observations, outputs, robot.frames.rendered
+    finally:
+        robot.close()
+
+
+def test_frames_nobody_takes_are_drawn_only_for_observations_with_the_same_pixels() -> None:
+    watched, watched_out, watched_drawn = autonomous_run(watched=True)
+    lazy, lazy_out, lazy_drawn = autonomous_run(watched=False)
+    assert len(lazy) == len(watched) >= 3
+    for a, b in zip(watched, lazy, strict=True):
+        assert (a.seq, a.time) == (b.seq, b.time)
+        for camera in ("overhead", "gripper"):
+            mine, theirs = getattr(a, camera), getattr(b, camera)
+            assert (mine.seq, mine.data) == (theirs.seq, theirs.data), camera
+        np.testing.assert_array_equal(a.follower, b.follower)
+    episode = lambda out: {f.seq for f in out.frames if f.episode is not None}  # noqa: E731
+    assert len(episode(watched_out)) >= 35  # every 10 ms of the 0.35 s
+    asked = {f.seq for o in lazy for f in (o.overhead, o.gripper)}
+    # published: only the frames observations asked for (the first one is the reset's last)
+    assert {f.seq for f in lazy_out.frames} == asked
+    assert lazy_drawn <= len(lazy) + 1 < watched_drawn
