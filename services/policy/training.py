@@ -14,7 +14,7 @@ import signal
 import threading
 import time
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -22,6 +22,12 @@ from typing import Any
 import numpy as np
 import torch
 
+from services.policy.augmentation import (
+    MAX_IMAGE_SHIFT,
+    MAX_STATE_NOISE,
+    perturb_state,
+    shift_images,
+)
 from services.policy.checkpoint import (
     load_checkpoint,
     load_training_state,
@@ -31,7 +37,7 @@ from services.policy.checkpoint import (
 from services.policy.configuration import PolicyConfig
 from services.policy.data import SampleDataset, StepSampler, as_list, collate
 from services.policy.errors import BackboneWeightsError, PolicyConfigError
-from services.policy.modeling.act import BiVLAModel, PolicyBatch, act_loss
+from services.policy.modeling.act import BiVLAModel, act_loss
 from services.policy.modeling.backbone import packaged_lite0_weights
 from services.policy.processing import NormStats
 
@@ -44,12 +50,6 @@ DECAY_SHARE = 0.25
 shipped checkpoint's recipe (4000 constant + 1200 decayed steps). Measured: the same run at
 4000 steps without decay picked no ball in 20 Two-Target Up trials; after the decay it placed
 12 of 20 (model card of ``checkpoints/bi-vla-default``)."""
-
-
-MAX_STATE_NOISE = 2.0
-"""Largest ``state_noise`` accepted: beyond two stds the state carries next to nothing."""
-MAX_IMAGE_SHIFT = 16
-"""Largest ``image_shift`` accepted, px (the images are 160 x 90 by default)."""
 
 
 def default_lr_decay_steps(steps: int) -> int:
@@ -196,31 +196,6 @@ def _start(
     torch.manual_seed(train.seed)
     model = BiVLAModel(config, backbone_weights(config)).to(device)
     return config, model, make_optimizer(model, train), 0
-
-
-def perturb_state(batch: PolicyBatch, sigma: float) -> PolicyBatch:
-    """``batch`` with ``N(0, sigma^2)`` noise (torch's global RNG) added to its normalised
-    ``state`` (B, 15); images, text and target actions untouched. ``sigma == 0``: ``batch``."""
-    if sigma == 0.0:
-        return batch
-    return replace(batch, state=batch.state + sigma * torch.randn_like(batch.state))
-
-
-def shift_images(batch: PolicyBatch, pixels: int) -> PolicyBatch:
-    """``batch`` with every image (B, N_cam, 3, H, W) translated by a random integer offset in
-    ``[-pixels, pixels]`` px along each axis (torch's global RNG), the border filled by
-    repeating edge pixels; state, text and targets untouched. ``pixels == 0``: ``batch``."""
-    if pixels == 0:
-        return batch
-    images = batch.images
-    b, n, c, h, w = images.shape
-    flat = images.reshape(b * n, c, h, w)
-    padded = torch.nn.functional.pad(flat, (pixels,) * 4, mode="replicate")
-    dx, dy = torch.randint(0, 2 * pixels + 1, (2, b * n)).tolist()
-    crops = [
-        padded[i, :, y : y + h, x : x + w] for i, (x, y) in enumerate(zip(dx, dy, strict=True))
-    ]
-    return replace(batch, images=torch.stack(crops).reshape(b, n, c, h, w))
 
 
 def _step(model: BiVLAModel, optimizer: torch.optim.Optimizer, batch: Any, clip: float) -> dict:

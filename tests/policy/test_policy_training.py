@@ -23,8 +23,6 @@ from services.policy.synthetic import SyntheticDabi
 from services.policy.training import (
     LOG_FILE,
     TrainConfig,
-    perturb_state,
-    shift_images,
     train,
 )
 
@@ -131,19 +129,11 @@ def test_a_resumed_run_decays_its_new_tail_with_the_rates_it_is_given(tmp_path: 
     assert lrs == pytest.approx([2e-3, 2e-3 * 0.75, 1e-3])  # steps 4, 5, 6
 
 
-def test_state_noise_perturbs_only_the_state_by_sigma() -> None:
-    state, images = torch.zeros(4000, 15), torch.rand(4000, 2, 3, 4, 4)
-    actions = torch.rand(4000, 3, 15)
-    batch = PolicyBatch(state, images, None, actions, torch.zeros(4000, 3, dtype=torch.bool))
-    assert perturb_state(batch, 0.0) is batch
-    torch.manual_seed(0)
-    noisy = perturb_state(batch, 0.2)
-    assert float(noisy.state.std()) == pytest.approx(0.2, rel=0.02)
-    assert float(noisy.state.mean()) == pytest.approx(0.0, abs=0.005)
-    assert noisy.images is images and noisy.actions is actions  # targets stay clean
-    assert float(state.abs().max()) == 0.0  # the input batch is not modified
+def test_augmentation_out_of_range_is_refused_naming_the_field() -> None:
     with pytest.raises(PolicyConfigError, match=r"state_noise=-0\.1"):
         TrainConfig(state_noise=-0.1)
+    with pytest.raises(PolicyConfigError, match="image_shift=17"):
+        TrainConfig(image_shift=17)
 
 
 def test_training_with_state_noise_feeds_the_model_noisy_states(tmp_path: Path) -> None:
@@ -156,33 +146,6 @@ def test_training_with_state_noise_feeds_the_model_noisy_states(tmp_path: Path) 
     assert noisy.history[0]["l1"] != clean.history[0]["l1"]
     saved = json.loads((tmp_path / "noisy" / "config.json").read_text())
     assert saved["training"]["state_noise"] == 0.3
-
-
-def test_image_shift_translates_each_image_by_at_most_the_pixels() -> None:
-    h, w = 6, 8
-    # every pixel distinct: row * 100 + column, in each channel
-    ramp = (torch.arange(h)[:, None] * 100 + torch.arange(w)[None, :]).float()
-    images = ramp.expand(3, 2, 3, h, w).clone()  # (B=3, N_cam=2, 3, H, W)
-    batch = PolicyBatch(torch.zeros(3, 15), images, None, torch.zeros(3, 2, 15), None)
-    assert shift_images(batch, 0) is batch
-    torch.manual_seed(1)
-    shifted = shift_images(batch, 2)
-    assert shifted.images.shape == images.shape and shifted.state is batch.state
-    offsets = set()
-    for picture in shifted.images.reshape(6, 3, h, w):
-        # the centre pixel (3, 4) now shows the original at (3 + dy, 4 + dx)
-        value = int(picture[0, 3, 4])
-        dy, dx = value // 100 - 3, value % 100 - 4
-        assert -2 <= dy <= 2 and -2 <= dx <= 2
-        clamp_rows = (torch.arange(h) + dy).clamp(0, h - 1)
-        clamp_cols = (torch.arange(w) + dx).clamp(0, w - 1)
-        expected = ramp[clamp_rows][:, clamp_cols]  # edges repeated
-        assert torch.equal(picture[1], expected)
-        offsets.add((dy, dx))
-    assert len(offsets) > 1, "every image got the same shift"
-    assert torch.equal(batch.images, images)  # the input batch is not modified
-    with pytest.raises(PolicyConfigError, match="image_shift=17"):
-        TrainConfig(image_shift=17)
 
 
 def test_training_with_image_shift_feeds_the_model_shifted_images(tmp_path: Path) -> None:
