@@ -20,6 +20,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any, Final
 
+from bivla.errors import ConfigError
+
 TWO_TARGET: Final = "two-target"
 TWO_SOURCE: Final = "two-source"
 THREE_BALL: Final = "three-ball"
@@ -88,6 +90,7 @@ class Settings:
         trial (``None``: the task's 20 s). swap: also run the instruction swap on Two-Target.
         workers: evaluation worker processes (0: in this process). model: PolicyConfig fields
         that differ from the defaults (``QUICK_MODEL`` with ``--quick``). seed: training seed.
+        threads: torch threads of each training (1 leaves a core to the rest of the machine).
     """
 
     quick: bool = False
@@ -100,7 +103,16 @@ class Settings:
     workers: int = 2
     videos: int = 1
     seed: int = 0
+    threads: int = 1
     model: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        least = {"demos": 1, "trials": 1, "steps": 1, "batch_size": 1, "workers": 0, "threads": 1}
+        for name, low in least.items():
+            if getattr(self, name) < low:
+                raise ConfigError(f"{name}={getattr(self, name)}: must be at least {low}")
+        if self.time_limit is not None and not self.time_limit > 0:
+            raise ConfigError(f"time_limit={self.time_limit}: must be > 0 sim s (or unset)")
 
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)

@@ -46,6 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--workers", type=int, default=None, help="evaluation worker processes (0: in this process)"
     )
+    p.add_argument(
+        "--threads", type=int, default=None, help="torch threads per training (default 1)"
+    )
     p.add_argument("--no-swap", action="store_true", help="skip the instruction-swap runs")
     p.set_defaults(func=run)
 
@@ -54,7 +57,7 @@ def settings_from(args: argparse.Namespace) -> Settings:
     """The :class:`Settings` of the command line (``--quick`` first, then each flag given)."""
     changes = {
         name: getattr(args, name)
-        for name in ("demos", "trials", "steps", "batch_size", "time_limit", "workers")
+        for name in ("demos", "trials", "steps", "batch_size", "time_limit", "workers", "threads")
         if getattr(args, name) is not None
     }
     if args.no_swap:

@@ -34,7 +34,7 @@ def train_command(model: ModelPlan, roots: Sequence[Path], settings: Settings, o
     command = (
         f"bivla train {data} --variant {model.variant}{encoder} --out {out} "
         f"--steps {settings.steps} --batch-size {settings.batch_size} "
-        f"--seed {settings.seed}"
+        f"--seed {settings.seed} --threads {settings.threads}"
     )
     if settings.model:
         command += " [with the tiny model of --quick: training API only]"
@@ -74,7 +74,7 @@ def train_model(
     dim = len(next(iter(embeddings.values()))) if embeddings else 0
     train_config = TrainConfig(
         steps=settings.steps, batch_size=settings.batch_size, seed=settings.seed,
-        save_every=max(1, min(500, settings.steps)), threads=1,
+        save_every=max(1, min(500, settings.steps)), threads=settings.threads,
         lr_decay_steps=default_lr_decay_steps(settings.steps),  # as `bivla train` does
     )  # fmt: skip
     info = {"roots": [str(r) for r in roots], "tasks": tasks, "samples": len(dataset),

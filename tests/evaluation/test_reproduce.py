@@ -7,17 +7,22 @@ test_reproduce_quick.py).
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import json
+import re
 from pathlib import Path
 
 import pytest
 
+from bivla.errors import ConfigError
 from services.evaluation import reproduce as reproduce_module
 from services.evaluation.manifest import Manifest, ManifestError
 from services.evaluation.plan import EVAL_SEED, Settings, datasets, models, quick_settings
 from services.evaluation.report import ReportInputs, build_report
 from services.evaluation.reproduce import Options, Reproduction, weights_missing
+from services.evaluation.reproduce_cli import register, settings_from
+from services.evaluation.training import train_command
 from services.evaluation.trial import TrialResult
 
 
@@ -61,6 +66,35 @@ def test_the_plan_follows_the_papers_table() -> None:
     by_name = {m.name: m for m in models(full, siglip=False)}
     assert by_name["bi-act-two-source"].tasks == ("two-source", "three-ball")
     assert by_name["bi-vla-distilbert-two-target"].tasks == ("two-target",)
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--trials", "0"], "trials=0: must be at least 1"),
+        (["--threads", "0"], "threads=0: must be at least 1"),
+        (["--workers", "-1"], "workers=-1: must be at least 0"),
+        (["--time-limit", "0"], "time_limit=0.0: must be > 0"),
+    ],
+)
+def test_bad_settings_are_refused_naming_the_field(flags: list[str], message: str) -> None:
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        settings_from(reproduce_args(flags))
+
+
+def test_training_threads_reach_the_train_command(tmp_path: Path) -> None:
+    settings = settings_from(reproduce_args(["--threads", "2", "--steps", "5200"]))
+    assert (settings.threads, settings.steps) == (2, 5200)
+    model = models(settings, siglip=False)[0]
+    command = train_command(model, [tmp_path / "data"], settings, tmp_path / "out")
+    assert "--steps 5200" in command and command.endswith("--threads 2")
+    assert Settings().threads == 1
+
+
+def reproduce_args(flags: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    return parser.parse_args(["reproduce", *flags])
 
 
 def test_siglip_is_detected_the_way_the_language_service_looks(tmp_path, monkeypatch) -> None:
