@@ -80,31 +80,35 @@ class _Tap:
         self.frames += 1
 
 
-def _episodes(session, seconds: float, say) -> dict[str, int]:
-    """Reset + autonomous episode, again and again, for ``seconds``; outcome counts."""
+DEMO_SEED = 0
+"""The Two-Target Up scene the replay policy's demonstration is recorded on; every benchmark
+episode resets to it, so each one replays the demonstration in its own scene."""
+
+
+def run_episodes(robot, seconds: float, say) -> dict[str, int]:
+    """Reset ``robot`` (a :class:`~bivla.robot_client.RobotClient`) to the demo's scene and run
+    an autonomous episode, again and again, for ``seconds``; outcome counts."""
     from bivla.messages import ControlAction, RobotMode
-    from bivla.robot_client import RobotClient, RobotRefused
+    from bivla.robot_client import RobotRefused
 
     outcomes: dict[str, int] = {}
     end = time.monotonic() + seconds
-    seed = 0
-    with RobotClient(session) as robot:
-        while time.monotonic() < end:
-            try:
-                robot.reset("two-target", "up", seed)
-                episode = robot.start(RobotMode.AUTONOMOUS)
-            except RobotRefused as exc:
-                say(f"episode {seed}: refused ({exc}); clearing any fault")
-                with contextlib.suppress(RobotRefused):
-                    robot.control(ControlAction.CLEAR_FAULT)
-                outcomes["refused"] = outcomes.get("refused", 0) + 1
-                seed += 1
-                continue
-            result = robot.wait(episode, max(1.0, end - time.monotonic()))
-            key = result.outcome or "unfinished"
-            outcomes[key] = outcomes.get(key, 0) + 1
-            say(f"episode {seed}: {key}")
-            seed += 1
+    number = 0
+    while time.monotonic() < end:
+        number += 1
+        try:
+            robot.reset("two-target", "up", DEMO_SEED)
+            episode = robot.start(RobotMode.AUTONOMOUS)
+        except RobotRefused as exc:
+            say(f"episode {number}: refused ({exc}); clearing any fault")
+            with contextlib.suppress(RobotRefused):
+                robot.control(ControlAction.CLEAR_FAULT)
+            outcomes["refused"] = outcomes.get("refused", 0) + 1
+            continue
+        result = robot.wait(episode, max(1.0, end - time.monotonic()))
+        key = result.outcome or "unfinished"
+        outcomes[key] = outcomes.get(key, 0) + 1
+        say(f"episode {number}: {key}")
     return outcomes
 
 
@@ -113,6 +117,7 @@ def _measure(args: argparse.Namespace, env: dict[str, str], tmp: Path, tap: _Tap
     from bivla import keys
     from bivla.bus import BusSettings, Subscription, open_session
     from bivla.messages import Frame, JointSample
+    from bivla.robot_client import RobotClient
 
     policy = _spawn(["replay-policy", str(tmp / "demo.npz")], env)
     robot = _spawn(["robot", "--clock", "realtime", "--stats-out", str(tmp / "robot.json")], env)
@@ -124,7 +129,8 @@ def _measure(args: argparse.Namespace, env: dict[str, str], tmp: Path, tap: _Tap
                 Subscription(session, "bivla/omx0/camera/*", tap.frame, Frame),
             ):
                 say(f"running autonomous episodes for {args.seconds:g} s ...")
-                outcomes = _episodes(session, args.seconds, say)
+                with RobotClient(session) as client:
+                    outcomes = run_episodes(client, args.seconds, say)
                 time.sleep(0.5)
     finally:
         _interrupt(robot)
@@ -148,7 +154,7 @@ def run(args: argparse.Namespace) -> int:
         env["BIVLA_ROBOT_LOOP_CPU"] = str(args.loop_cpu)
     tmp = Path(tempfile.mkdtemp(prefix="bivla-bench-"))
     say("recording a scripted demonstration for the replay policy ...")
-    scripted_demonstration("two-target", "up", 0).save(tmp / "demo.npz")
+    scripted_demonstration("two-target", "up", DEMO_SEED).save(tmp / "demo.npz")
     tap = _Tap()
     with embedded_router([endpoint]):
         outcomes = _measure(args, env, tmp, tap, say)

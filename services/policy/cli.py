@@ -46,6 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--image-shift", type=int, default=0, metavar="PX",
                    help="random-shift augmentation: translate every training image by up to "
                    "PX pixels in x and y (0: off)")  # fmt: skip
+    p.add_argument("--ema", type=float, default=0.0, metavar="DECAY",
+                   help="also keep an exponential moving average of the weights (e.g. 0.999) "
+                   "and save it as the checkpoint OUT/ema (0: off)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="auto", help="auto (cuda if present, else cpu), cpu, cuda")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (1: see bench notes)")
@@ -98,7 +101,7 @@ def train_config_from(args: argparse.Namespace) -> Any:
         steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
         save_every=args.save_every, device=args.device, threads=args.threads,
         lr_decay_steps=default_lr_decay_steps(args.steps) if decay is None else decay,
-        state_noise=args.state_noise, image_shift=args.image_shift,
+        state_noise=args.state_noise, image_shift=args.image_shift, ema_decay=args.ema,
     )  # fmt: skip
 
 

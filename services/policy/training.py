@@ -10,13 +10,10 @@ import json
 import logging
 import math
 import os
-import signal
-import threading
 import time
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -28,6 +25,7 @@ from services.policy.augmentation import (
     perturb_state,
     shift_images,
 )
+from services.policy.averaging import EMA_FOLDER, WeightAverage, start_average
 from services.policy.checkpoint import (
     load_checkpoint,
     load_training_state,
@@ -37,6 +35,7 @@ from services.policy.checkpoint import (
 from services.policy.configuration import PolicyConfig
 from services.policy.data import SampleDataset, StepSampler, as_list, collate
 from services.policy.errors import BackboneWeightsError, PolicyConfigError
+from services.policy.interrupt import StepInterrupt
 from services.policy.modeling.act import BiVLAModel, act_loss
 from services.policy.modeling.backbone import packaged_lite0_weights
 from services.policy.processing import NormStats
@@ -83,6 +82,9 @@ class TrainConfig:
             gripper are from the picture rather than from the exact pixels of the demos. On the
             shipped run's data 4 px raised Two-Target and lowered Two-Source (measured in
             services/policy/README.md).
+        ema_decay: keep an exponential moving average of the weights with this decay and save
+            it as the checkpoint ``out/ema`` beside the trained weights (0: off; 0.999 spans
+            about the last 1000 steps). See :mod:`services.policy.averaging`.
     """
 
     steps: int = 3000
@@ -101,6 +103,7 @@ class TrainConfig:
     lr_min_ratio: float = 0.05
     state_noise: float = 0.0
     image_shift: int = 0
+    ema_decay: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0 <= self.image_shift <= MAX_IMAGE_SHIFT:
@@ -115,6 +118,8 @@ class TrainConfig:
             raise PolicyConfigError(
                 f"lr_decay_steps={self.lr_decay_steps}: must be in [0, steps={self.steps}]"
             )
+        if not (self.ema_decay == 0.0 or 0.0 < self.ema_decay < 1.0):
+            raise PolicyConfigError(f"ema_decay={self.ema_decay}: must be 0 (off) or in (0, 1)")
         if not 0.0 <= self.lr_min_ratio <= 1.0:
             raise PolicyConfigError(f"lr_min_ratio={self.lr_min_ratio}: must be in [0, 1]")
 
@@ -288,44 +293,13 @@ def train(
     config, model, optimizer, step = _start(config, train_config, out, resume, device)
     _check_embeddings(config, embeddings)
     run = _Run(model, optimizer, config, stats, train_config, out)
+    run.average = start_average(model, train_config.ema_decay, out, step)
     run.info = {"dataset": dataset_info or {}, "training": asdict(train_config)}
     model.train()
     _trim_log(out / LOG_FILE, step)
     with (out / LOG_FILE).open("a") as logf:
         step = run.loop(_loader(dataset, train_config, step), embeddings, step, logf, progress)
     return TrainResult(step, run.history, out)
-
-
-class StepInterrupt:
-    """Ctrl-C during training ends it after the current optimizer step, never inside one (a
-    half-applied update would be saved); a second Ctrl-C interrupts at once. Outside the main
-    thread, where signal handlers cannot be set, Ctrl-C acts as usual."""
-
-    def __init__(self) -> None:
-        self.requested = False
-        self.mid_step = False  # the second Ctrl-C: the model may hold a half-applied step
-        self._previous: Any = None
-
-    def __enter__(self) -> StepInterrupt:
-        if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, self._handle)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-
-    def _handle(self, signum: int, frame: FrameType | None) -> None:
-        if self.requested:
-            self.mid_step = True
-            raise KeyboardInterrupt
-        self.requested = True
-        log.warning("Ctrl-C: stopping after this step (again to stop now)")
-
-    def check(self) -> None:
-        """Raise ``KeyboardInterrupt`` if Ctrl-C came during the step just done."""
-        if self.requested:
-            raise KeyboardInterrupt
 
 
 @dataclass
@@ -338,6 +312,7 @@ class _Run:
     out: Path
     info: dict[str, Any] = field(default_factory=dict)
     history: list[dict[str, float]] = field(default_factory=list)
+    average: WeightAverage | None = None
     step: int = 0  # the last step done
     saved_step: int = 0  # the step the checkpoint in ``out`` holds
 
@@ -362,6 +337,9 @@ class _Run:
 
     def save(self, step: int) -> None:
         _save(self.out, self.model, self.optimizer, self.config, self.stats, step, self.info)
+        if self.average is not None:
+            save_checkpoint(self.out / EMA_FOLDER, self.average.model, self.config, self.stats,
+                            step, self.info)  # fmt: skip
         self.saved_step = step
         _plot(self.out, f"{self.config.variant} step {step}")
 
@@ -377,6 +355,8 @@ class _Run:
             batch = shift_images(batch, self.train.image_shift)
             lr_scale = set_learning_rates(self.optimizer, self.train, step)
             losses = _step(self.model, self.optimizer, batch, self.train.grad_clip)
+            if self.average is not None:
+                self.average.update(self.model)
             step, done = step + 1, done + len(samples)
             self.step = step
             rate = done / max(time.perf_counter() - tick, 1e-9)

@@ -26,7 +26,7 @@ def test_train_decays_the_last_quarter_unless_told(tmp_path: Path) -> None:
     assert train_config_from(told).lr_scale(5199) == 1.0  # constant
 
 
-def test_train_state_noise_and_image_shift_are_off_unless_told(tmp_path: Path) -> None:
+def test_train_augmentation_and_averaging_are_off_unless_told(tmp_path: Path) -> None:
     base = ["train", "--dataset", "a", "--out", str(tmp_path)]
     assert train_config_from(build_parser().parse_args(base)).state_noise == 0.0
     told = build_parser().parse_args([*base, "--state-noise", "0.1"])
@@ -34,6 +34,16 @@ def test_train_state_noise_and_image_shift_are_off_unless_told(tmp_path: Path) -
     assert train_config_from(build_parser().parse_args(base)).image_shift == 0
     told = build_parser().parse_args([*base, "--image-shift", "4"])
     assert train_config_from(told).image_shift == 4
+    assert train_config_from(build_parser().parse_args(base)).ema_decay == 0.0
+    told = build_parser().parse_args([*base, "--ema", "0.999"])
+    assert train_config_from(told).ema_decay == 0.999
+
+
+def test_an_ema_decay_of_one_is_a_one_line_error(tmp_path: Path, capsys) -> None:
+    code = main(["train", "--dataset", str(tmp_path), "--out", str(tmp_path / "o"),
+                 "--ema", "1"])  # fmt: skip
+    assert code == 2
+    assert "ema_decay=1.0" in capsys.readouterr().err
 
 
 def test_a_decay_longer_than_the_run_is_a_one_line_error(tmp_path: Path, capsys) -> None:
