@@ -36,7 +36,7 @@ def test_bench_robot_replays_the_demo_on_its_own_scene_and_reports_every_figure(
 
 
 class _FakeRobot:
-    """A RobotClient stand-in: each episode takes 0.1 s; the second start is refused."""
+    """A RobotClient stand-in: each episode takes 0.02 s; the second start is refused."""
 
     def __init__(self) -> None:
         self.resets: list[tuple[str, str, int]] = []
@@ -54,14 +54,14 @@ class _FakeRobot:
         self.cleared += 1
 
     def wait(self, episode: str, timeout: float) -> EpisodeResult:
-        time.sleep(0.1)
+        time.sleep(0.02)
         return EpisodeResult(episode, outcome="success")
 
 
 def test_every_bench_episode_resets_to_the_demonstrations_scene() -> None:
     robot = _FakeRobot()
-    outcomes = run_episodes(robot, 0.45, lambda _text: None)
-    assert len(robot.resets) >= 4
+    outcomes = run_episodes(robot, 0.5, lambda _text: None)
+    assert len(robot.resets) >= 4  # ~25 on an idle machine: slack for a loaded one
     assert set(robot.resets) == {("two-target", "up", DEMO_SEED)}
     assert outcomes["refused"] == 1 and robot.cleared == 1
     assert outcomes["success"] == len(robot.resets) - 1
