@@ -53,6 +53,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--device", default="auto", help="auto (cuda if present, else cpu), cpu, cuda")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (1: see bench notes)")
     p.add_argument("--save-every", type=int, default=500)
+    p.add_argument("--keep-every", type=int, default=0, metavar="N",
+                   help="also keep the weights of every N steps as checkpoints "
+                   "OUT/steps/NNNNNN (their average in .../ema with --ema) to compare along "
+                   "a run (0: off)")  # fmt: skip
     p.add_argument("--chunk-size", type=int, default=PolicyConfig.chunk_size)
     p.add_argument("--image-size", type=_size, default=PolicyConfig.image_size, metavar="WxH")
     p.add_argument("--freeze-backbone", action="store_true", help="train FiLM, not the CNN")
@@ -102,6 +106,7 @@ def train_config_from(args: argparse.Namespace) -> Any:
         save_every=args.save_every, device=args.device, threads=args.threads,
         lr_decay_steps=default_lr_decay_steps(args.steps) if decay is None else decay,
         state_noise=args.state_noise, image_shift=args.image_shift, ema_decay=args.ema,
+        keep_every=args.keep_every,
     )  # fmt: skip
 
 

@@ -42,6 +42,8 @@ from services.policy.processing import NormStats
 
 log = logging.getLogger(__name__)
 LOG_FILE = "train_log.jsonl"
+KEPT_FOLDER = "steps"
+"""Sub-folder of a run's output that holds the checkpoints kept with ``keep_every``."""
 
 
 DECAY_SHARE = 0.25
@@ -85,6 +87,10 @@ class TrainConfig:
         ema_decay: keep an exponential moving average of the weights with this decay and save
             it as the checkpoint ``out/ema`` beside the trained weights (0: off; 0.999 spans
             about the last 1000 steps). See :mod:`services.policy.averaging`.
+        keep_every: also keep the weights (and their average) of every this many steps as a
+            checkpoint of their own, ``out/steps/NNNNNN`` (and ``.../ema``), so checkpoints along
+            one run can be evaluated and compared afterwards (0: off). Weights only: a run
+            resumes from ``out``, not from these.
     """
 
     steps: int = 3000
@@ -104,6 +110,7 @@ class TrainConfig:
     state_noise: float = 0.0
     image_shift: int = 0
     ema_decay: float = 0.0
+    keep_every: int = 0
 
     def __post_init__(self) -> None:
         if not 0 <= self.image_shift <= MAX_IMAGE_SHIFT:
@@ -120,6 +127,8 @@ class TrainConfig:
             )
         if not (self.ema_decay == 0.0 or 0.0 < self.ema_decay < 1.0):
             raise PolicyConfigError(f"ema_decay={self.ema_decay}: must be 0 (off) or in (0, 1)")
+        if self.keep_every < 0:
+            raise PolicyConfigError(f"keep_every={self.keep_every}: must be >= 0 (0: off)")
         if not 0.0 <= self.lr_min_ratio <= 1.0:
             raise PolicyConfigError(f"lr_min_ratio={self.lr_min_ratio}: must be in [0, 1]")
 
@@ -343,6 +352,14 @@ class _Run:
         self.saved_step = step
         _plot(self.out, f"{self.config.variant} step {step}")
 
+    def keep(self, step: int) -> None:
+        """Write the weights (and their average) of ``step`` to ``out/steps/NNNNNN``."""
+        folder = self.out / KEPT_FOLDER / f"{step:06d}"
+        save_checkpoint(folder, self.model, self.config, self.stats, step, self.info)
+        if self.average is not None:
+            save_checkpoint(folder / EMA_FOLDER, self.average.model, self.config, self.stats,
+                            step, self.info)  # fmt: skip
+
     def _steps(
         self, loader: Any, embeddings: Any, step: int, logf: Any, bar: Any, interrupt: StepInterrupt
     ) -> int:
@@ -371,5 +388,7 @@ class _Run:
                 logf.flush()
             if step % self.train.save_every == 0 or last:
                 self.save(step)
+            if self.train.keep_every and step % self.train.keep_every == 0:
+                self.keep(step)
             interrupt.check()
         return step

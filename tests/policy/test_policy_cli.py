@@ -37,6 +37,9 @@ def test_train_augmentation_and_averaging_are_off_unless_told(tmp_path: Path) ->
     assert train_config_from(build_parser().parse_args(base)).ema_decay == 0.0
     told = build_parser().parse_args([*base, "--ema", "0.999"])
     assert train_config_from(told).ema_decay == 0.999
+    assert train_config_from(build_parser().parse_args(base)).keep_every == 0
+    told = build_parser().parse_args([*base, "--keep-every", "1000"])
+    assert train_config_from(told).keep_every == 1000
 
 
 def test_an_ema_decay_of_one_is_a_one_line_error(tmp_path: Path, capsys) -> None:

@@ -21,6 +21,7 @@ from services.policy.modeling.act import PolicyBatch
 from services.policy.processing import compute_stats
 from services.policy.synthetic import SyntheticDabi
 from services.policy.training import (
+    KEPT_FOLDER,
     LOG_FILE,
     TrainConfig,
     train,
@@ -106,6 +107,31 @@ def test_resume_continues_the_step_count_and_the_same_run(tmp_path: Path) -> Non
     split = load_checkpoint(tmp_path / "split").weights
     for name, value in whole.items():
         torch.testing.assert_close(split[name], value, rtol=1e-5, atol=1e-6, msg=name)
+
+
+def test_keep_every_leaves_a_checkpoint_per_kept_step_that_loads(tmp_path: Path) -> None:
+    from services.policy.averaging import EMA_FOLDER
+
+    dataset = SyntheticDabi(size=4, image_size=(32, 18))
+    _fit(tiny_config(), dataset, tmp_path, steps=4, batch_size=2, keep_every=2, ema_decay=0.9)
+    kept = sorted(p.name for p in (tmp_path / KEPT_FOLDER).iterdir())
+    assert kept == ["000002", "000004"]
+    first, last = (load_checkpoint(tmp_path / KEPT_FOLDER / name) for name in kept)
+    assert (first.step, last.step) == (2, 4)
+    final = load_checkpoint(tmp_path)
+    for name, value in final.weights.items():
+        assert torch.equal(last.weights[name], value), name
+    assert any(not torch.equal(first.weights[k], v) for k, v in final.weights.items())
+    averaged = load_checkpoint(tmp_path / KEPT_FOLDER / "000004" / EMA_FOLDER)
+    for name, value in load_checkpoint(tmp_path / EMA_FOLDER).weights.items():
+        assert torch.equal(averaged.weights[name], value), name
+
+
+def test_without_keep_every_no_step_checkpoints_are_written(tmp_path: Path) -> None:
+    _fit(tiny_config(), SyntheticDabi(size=4, image_size=(32, 18)), tmp_path, steps=2)
+    assert not (tmp_path / KEPT_FOLDER).exists()
+    with pytest.raises(PolicyConfigError, match="keep_every=-1"):
+        TrainConfig(keep_every=-1)
 
 
 def test_lr_decay_is_a_half_cosine_over_the_last_steps() -> None:
