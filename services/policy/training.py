@@ -272,12 +272,6 @@ def _loader(dataset: SampleDataset, train: TrainConfig, start: int) -> torch.uti
     )  # fmt: skip
 
 
-def _save(out: Path, model: BiVLAModel, optimizer: Any, config: PolicyConfig, stats: NormStats,
-          step: int, info: dict[str, Any]) -> None:  # fmt: skip
-    save_checkpoint(out, model, config, stats, step, info)
-    save_training_state(out, optimizer, step)
-
-
 def train(
     config: PolicyConfig, train_config: TrainConfig, dataset: SampleDataset, stats: NormStats,
     embeddings: Mapping[str, np.ndarray] | None, out: Path, *, resume: bool = False,
@@ -345,16 +339,17 @@ class _Run:
             bar.close()
 
     def save(self, step: int) -> None:
-        _save(self.out, self.model, self.optimizer, self.config, self.stats, step, self.info)
-        if self.average is not None:
-            save_checkpoint(self.out / EMA_FOLDER, self.average.model, self.config, self.stats,
-                            step, self.info)  # fmt: skip
+        """The resumable checkpoint in ``out``: weights, their average, optimizer state."""
+        self._write_weights(self.out, step)
+        save_training_state(self.out, self.optimizer, step)
         self.saved_step = step
         _plot(self.out, f"{self.config.variant} step {step}")
 
     def keep(self, step: int) -> None:
         """Write the weights (and their average) of ``step`` to ``out/steps/NNNNNN``."""
-        folder = self.out / KEPT_FOLDER / f"{step:06d}"
+        self._write_weights(self.out / KEPT_FOLDER / f"{step:06d}", step)
+
+    def _write_weights(self, folder: Path, step: int) -> None:
         save_checkpoint(folder, self.model, self.config, self.stats, step, self.info)
         if self.average is not None:
             save_checkpoint(folder / EMA_FOLDER, self.average.model, self.config, self.stats,
