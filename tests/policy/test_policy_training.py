@@ -13,6 +13,7 @@ import pytest
 import torch
 from policy_helpers import fake_embeddings, tiny_config
 
+from services.policy.averaging import EMA_FOLDER
 from services.policy.checkpoint import load_checkpoint
 from services.policy.configuration import PolicyConfig
 from services.policy.data import StepSampler
@@ -110,8 +111,6 @@ def test_resume_continues_the_step_count_and_the_same_run(tmp_path: Path) -> Non
 
 
 def test_keep_every_leaves_a_checkpoint_per_kept_step_that_loads(tmp_path: Path) -> None:
-    from services.policy.averaging import EMA_FOLDER
-
     dataset = SyntheticDabi(size=4, image_size=(32, 18))
     _fit(tiny_config(), dataset, tmp_path, steps=4, batch_size=2, keep_every=2, ema_decay=0.9)
     kept = sorted(p.name for p in (tmp_path / KEPT_FOLDER).iterdir())
