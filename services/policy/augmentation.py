@@ -1,5 +1,6 @@
-"""Training-time augmentation of a :class:`PolicyBatch`: noise on the state, shifts of the
-images (DrQ-style). Both draw from torch's global RNG, so a seeded run is reproducible."""
+"""Training-time augmentation of a :class:`PolicyBatch`: noise on the state, dropping the
+state, shifts of the images (DrQ-style). All draw from torch's global RNG, so a seeded run is
+reproducible."""
 
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ from services.policy.modeling.act import PolicyBatch
 
 MAX_STATE_NOISE = 2.0
 """Largest ``state_noise`` accepted: beyond two stds the state carries next to nothing."""
+MAX_STATE_DROPOUT = 0.9
+"""Largest ``state_dropout`` accepted: the policy still has to learn to use the state."""
 MAX_IMAGE_SHIFT = 16
 """Largest ``image_shift`` accepted, px (the images are 160 x 90 by default)."""
 
@@ -21,6 +24,16 @@ def perturb_state(batch: PolicyBatch, sigma: float) -> PolicyBatch:
     if sigma == 0.0:
         return batch
     return replace(batch, state=batch.state + sigma * torch.randn_like(batch.state))
+
+
+def drop_state(batch: PolicyBatch, probability: float) -> PolicyBatch:
+    """``batch`` with the normalised ``state`` (B, 15) of each sample set to 0 (the dataset
+    mean) with ``probability`` (torch's global RNG), so for those samples only the images and
+    the instruction tell where the arm is; the rest untouched. ``probability == 0``: ``batch``."""
+    if probability == 0.0:
+        return batch
+    keep = torch.rand(batch.state.shape[0], 1, device=batch.state.device) >= probability
+    return replace(batch, state=batch.state * keep)
 
 
 def shift_images(batch: PolicyBatch, pixels: int) -> PolicyBatch:

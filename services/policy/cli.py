@@ -43,6 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--state-noise", type=float, default=0.0, metavar="SIGMA",
                    help="Gaussian noise on the normalised follower state of every training "
                    "sample, in dataset stds (0: off)")  # fmt: skip
+    p.add_argument("--state-dropout", type=float, default=0.0, metavar="P",
+                   help="replace the normalised follower state of a training sample by 0 with "
+                   "probability P, so the policy learns to read the images (0: off)")  # fmt: skip
     p.add_argument("--image-shift", type=int, default=0, metavar="PX",
                    help="random-shift augmentation: translate every training image by up to "
                    "PX pixels in x and y (0: off)")  # fmt: skip
@@ -105,8 +108,8 @@ def train_config_from(args: argparse.Namespace) -> Any:
         steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
         save_every=args.save_every, device=args.device, threads=args.threads,
         lr_decay_steps=default_lr_decay_steps(args.steps) if decay is None else decay,
-        state_noise=args.state_noise, image_shift=args.image_shift, ema_decay=args.ema,
-        keep_every=args.keep_every,
+        state_noise=args.state_noise, state_dropout=args.state_dropout,
+        image_shift=args.image_shift, ema_decay=args.ema, keep_every=args.keep_every,
     )  # fmt: skip
 
 

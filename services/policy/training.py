@@ -21,7 +21,9 @@ import torch
 
 from services.policy.augmentation import (
     MAX_IMAGE_SHIFT,
+    MAX_STATE_DROPOUT,
     MAX_STATE_NOISE,
+    drop_state,
     perturb_state,
     shift_images,
 )
@@ -78,6 +80,12 @@ class TrainConfig:
             clean: meant to teach the policy to steer back to the demonstrations from a state a
             little off them rather than follow its own drift. On the shipped run's data it did
             not help (measured in services/policy/README.md).
+        state_dropout: probability with which a training sample's whole normalised follower
+            state is replaced by 0 (the dataset mean; the targets stay clean; 0: off). Meant
+            against the policy following its own joint-state drift (copycat) instead of
+            correcting it from the images: on those samples the images and the instruction are
+            all it has. On the seeds 0-2 data 0.5 raised Two-Source and broke Two-Target
+            (measured in services/policy/README.md).
         image_shift: random translation of every training image by up to this many pixels
             in x and y (edge pixels repeated; each sample and camera its own shift; 0: off):
             the random-shift augmentation of DrQ, so the policy reads where the ball and the
@@ -108,6 +116,7 @@ class TrainConfig:
     lr_decay_steps: int = 0
     lr_min_ratio: float = 0.05
     state_noise: float = 0.0
+    state_dropout: float = 0.0
     image_shift: int = 0
     ema_decay: float = 0.0
     keep_every: int = 0
@@ -120,6 +129,10 @@ class TrainConfig:
         if not 0.0 <= self.state_noise <= MAX_STATE_NOISE:
             raise PolicyConfigError(
                 f"state_noise={self.state_noise}: must be in [0, {MAX_STATE_NOISE}] (dataset stds)"
+            )
+        if not 0.0 <= self.state_dropout <= MAX_STATE_DROPOUT:
+            raise PolicyConfigError(
+                f"state_dropout={self.state_dropout}: must be in [0, {MAX_STATE_DROPOUT}]"
             )
         if not 0 <= self.lr_decay_steps <= self.steps:
             raise PolicyConfigError(
@@ -364,6 +377,7 @@ class _Run:
         for samples in loader:
             batch = collate(samples, self.config, self.stats, embeddings, device)
             batch = perturb_state(batch, self.train.state_noise)
+            batch = drop_state(batch, self.train.state_dropout)
             batch = shift_images(batch, self.train.image_shift)
             lr_scale = set_learning_rates(self.optimizer, self.train, step)
             losses = _step(self.model, self.optimizer, batch, self.train.grad_clip)

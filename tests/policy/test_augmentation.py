@@ -1,11 +1,12 @@
-"""Training-time augmentation: state noise and image shifts change only what they should."""
+"""Training-time augmentation: state noise, state dropout and image shifts change only what they
+should."""
 
 from __future__ import annotations
 
 import pytest
 import torch
 
-from services.policy.augmentation import perturb_state, shift_images
+from services.policy.augmentation import drop_state, perturb_state, shift_images
 from services.policy.modeling.act import PolicyBatch
 
 
@@ -20,6 +21,21 @@ def test_state_noise_perturbs_only_the_state_by_sigma() -> None:
     assert float(noisy.state.mean()) == pytest.approx(0.0, abs=0.005)
     assert noisy.images is images and noisy.actions is actions  # targets stay clean
     assert float(state.abs().max()) == 0.0  # the input batch is not modified
+
+
+def test_state_dropout_zeroes_whole_states_at_the_rate_and_nothing_else() -> None:
+    state, images = torch.rand(4000, 15) + 1.0, torch.rand(4000, 2, 3, 4, 4)
+    actions = torch.rand(4000, 3, 15)
+    batch = PolicyBatch(state, images, None, actions, torch.zeros(4000, 3, dtype=torch.bool))
+    assert drop_state(batch, 0.0) is batch
+    torch.manual_seed(0)
+    dropped = drop_state(batch, 0.3)
+    zeroed = (dropped.state == 0).all(dim=1)
+    kept = (dropped.state == state).all(dim=1)
+    assert bool((zeroed | kept).all()), "a state was partly dropped"
+    assert float(zeroed.float().mean()) == pytest.approx(0.3, abs=0.03)
+    assert dropped.images is images and dropped.actions is actions  # targets stay clean
+    assert float(state.min()) >= 1.0  # the input batch is not modified
 
 
 def test_image_shift_translates_each_image_by_at_most_the_pixels() -> None:

@@ -31,6 +31,8 @@ def test_train_augmentation_and_averaging_are_off_unless_told(tmp_path: Path) ->
     assert train_config_from(build_parser().parse_args(base)).state_noise == 0.0
     told = build_parser().parse_args([*base, "--state-noise", "0.1"])
     assert train_config_from(told).state_noise == 0.1
+    dropped = build_parser().parse_args([*base, "--state-dropout", "0.5"])
+    assert train_config_from(dropped).state_dropout == 0.5
     assert train_config_from(build_parser().parse_args(base)).image_shift == 0
     told = build_parser().parse_args([*base, "--image-shift", "4"])
     assert train_config_from(told).image_shift == 4

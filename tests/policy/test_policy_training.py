@@ -157,6 +157,8 @@ def test_a_resumed_run_decays_its_new_tail_with_the_rates_it_is_given(tmp_path: 
 def test_augmentation_out_of_range_is_refused_naming_the_field() -> None:
     with pytest.raises(PolicyConfigError, match=r"state_noise=-0\.1"):
         TrainConfig(state_noise=-0.1)
+    with pytest.raises(PolicyConfigError, match=r"state_dropout=1\.0"):
+        TrainConfig(state_dropout=1.0)
     with pytest.raises(PolicyConfigError, match="image_shift=17"):
         TrainConfig(image_shift=17)
 
@@ -171,6 +173,16 @@ def test_training_with_state_noise_feeds_the_model_noisy_states(tmp_path: Path) 
     assert noisy.history[0]["l1"] != clean.history[0]["l1"]
     saved = json.loads((tmp_path / "noisy" / "config.json").read_text())
     assert saved["training"]["state_noise"] == 0.3
+
+
+def test_training_with_state_dropout_is_saved_and_changes_the_loss(tmp_path: Path) -> None:
+    dataset = SyntheticDabi(size=4, image_size=(32, 18))
+    clean = _fit(tiny_config(), dataset, tmp_path / "clean", steps=2, batch_size=4)
+    dropped = _fit(tiny_config(), dataset, tmp_path / "dropped", steps=2, batch_size=4,
+                   state_dropout=0.9)  # fmt: skip
+    assert dropped.history[0]["l1"] != clean.history[0]["l1"]
+    saved = json.loads((tmp_path / "dropped" / "config.json").read_text())
+    assert saved["training"]["state_dropout"] == 0.9
 
 
 def test_training_with_image_shift_feeds_the_model_shifted_images(tmp_path: Path) -> None:
