@@ -163,36 +163,28 @@ def test_augmentation_out_of_range_is_refused_naming_the_field() -> None:
         TrainConfig(image_shift=17)
 
 
-def test_training_with_state_noise_feeds_the_model_noisy_states(tmp_path: Path) -> None:
+def test_same_seed_gives_the_same_first_loss(tmp_path: Path) -> None:
     dataset = SyntheticDabi(size=4, image_size=(32, 18))
-    clean = _fit(tiny_config(), dataset, tmp_path / "clean", steps=1, batch_size=2)
+    first = _fit(tiny_config(), dataset, tmp_path / "first", steps=1, batch_size=2)
     again = _fit(tiny_config(), dataset, tmp_path / "again", steps=1, batch_size=2)
-    noisy = _fit(tiny_config(), dataset, tmp_path / "noisy", steps=1, batch_size=2,
-                 state_noise=0.3)  # fmt: skip
-    assert again.history[0]["l1"] == clean.history[0]["l1"]  # same seed, same first loss
-    assert noisy.history[0]["l1"] != clean.history[0]["l1"]
-    saved = json.loads((tmp_path / "noisy" / "config.json").read_text())
-    assert saved["training"]["state_noise"] == 0.3
+    assert again.history[0]["l1"] == first.history[0]["l1"]
 
 
-def test_training_with_state_dropout_is_saved_and_changes_the_loss(tmp_path: Path) -> None:
-    dataset = SyntheticDabi(size=4, image_size=(32, 18))
-    clean = _fit(tiny_config(), dataset, tmp_path / "clean", steps=2, batch_size=4)
-    dropped = _fit(tiny_config(), dataset, tmp_path / "dropped", steps=2, batch_size=4,
-                   state_dropout=0.9)  # fmt: skip
-    assert dropped.history[0]["l1"] != clean.history[0]["l1"]
-    saved = json.loads((tmp_path / "dropped" / "config.json").read_text())
-    assert saved["training"]["state_dropout"] == 0.9
+AUGMENTATIONS = [("state_noise", 0.3), ("state_dropout", 0.9), ("image_shift", 3)]
 
 
-def test_training_with_image_shift_feeds_the_model_shifted_images(tmp_path: Path) -> None:
+@pytest.mark.parametrize(("field", "value"), AUGMENTATIONS)
+def test_each_augmentation_changes_what_the_model_is_fed_and_is_saved(
+    tmp_path: Path, field: str, value: float
+) -> None:
     dataset = SyntheticDabi(size=4, image_size=(32, 18))
     clean = _fit(tiny_config(), dataset, tmp_path / "clean", steps=1, batch_size=2)
-    shifted = _fit(tiny_config(), dataset, tmp_path / "shifted", steps=1, batch_size=2,
-                   image_shift=3)  # fmt: skip
-    assert shifted.history[0]["l1"] != clean.history[0]["l1"]
-    saved = json.loads((tmp_path / "shifted" / "config.json").read_text())
-    assert saved["training"]["image_shift"] == 3
+    augmented = _fit(tiny_config(), dataset, tmp_path / field, steps=1, batch_size=2,
+                     **{field: value})  # fmt: skip
+    # same seed as the clean run, so only the augmentation can change the first loss
+    assert augmented.history[0]["l1"] != clean.history[0]["l1"]
+    saved = json.loads((tmp_path / field / "config.json").read_text())
+    assert saved["training"][field] == value
 
 
 class _CtrlCAt(SyntheticDabi):
