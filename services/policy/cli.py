@@ -34,6 +34,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--encoder", default="minilm", help=f"text encoder: {', '.join(ENCODER_NAMES)}")
     p.add_argument("--out", type=Path, required=True, help="checkpoint folder")
     p.add_argument("--resume", action="store_true", help="continue the checkpoint in --out")
+    p.add_argument("--init-from", type=Path, default=None, metavar="CKPT",
+                   help="fine-tune: start from the weights (and model settings, normalisation) "
+                   "of this checkpoint, e.g. checkpoints/bi-vla-default, with a fresh optimizer "
+                   "at step 0")  # fmt: skip
     p.add_argument("--steps", type=int, default=3000, help="total optimizer steps")
     p.add_argument("--batch-size", type=int, default=8)
     p.add_argument("--lr", type=float, default=1e-4)
@@ -113,12 +117,38 @@ def train_config_from(args: argparse.Namespace) -> Any:
     )  # fmt: skip
 
 
+def load_init(args: argparse.Namespace) -> Any:
+    """The ``--init-from`` checkpoint (``None`` without the flag). Its model settings are the
+    run's: a flag that says otherwise is refused rather than silently ignored."""
+    if args.init_from is None:
+        return None
+    if args.resume:
+        raise PolicyConfigError("--init-from starts a new run; --resume continues --out: pick one")
+    from services.policy.checkpoint import load_checkpoint
+
+    source = load_checkpoint(args.init_from)
+    given = {"variant": args.variant, "chunk_size": args.chunk_size,
+             "image_size": tuple(args.image_size)}  # fmt: skip
+    if source.config.use_language:
+        given["encoder"] = args.encoder
+    for name, value in given.items():
+        theirs = getattr(source.config, name)
+        if value != theirs:
+            flag = "--" + name.replace("_", "-")
+            raise PolicyConfigError(
+                f"{flag} {value!r} differs from the --init-from checkpoint's {theirs!r} "
+                f"({args.init_from}); pass {flag} {theirs!r} or leave --init-from out"
+            )
+    return source
+
+
 def run(args: argparse.Namespace) -> int:
     from services.policy.training import train
 
     if args.encoder not in ENCODER_NAMES and args.variant == "bi-vla":
         raise PolicyConfigError(f"--encoder must be one of {ENCODER_NAMES}, got {args.encoder!r}")
     train_config = train_config_from(args)  # bad flags fail before the data is read
+    source = load_init(args)
     dataset, stats, tasks = load_dataset(args)
     embeddings, dim = (None, 0)
     if args.variant == "bi-vla":
@@ -131,7 +161,8 @@ def run(args: argparse.Namespace) -> int:
     info = {"roots": [str(d) for d in args.dataset], "tasks": tasks, "samples": len(dataset),
             "episodes": len(dataset.episodes)}  # fmt: skip
     result = train(config, train_config, dataset, stats, embeddings, args.out, resume=args.resume,
-                   dataset_info=info, progress=not args.no_progress)  # fmt: skip
+                   dataset_info=info, progress=not args.no_progress,
+                   init_from=source)  # fmt: skip
     last = result.history[-1] if result.history else {}
     print(f"trained to step {result.step}: loss {last.get('loss', float('nan')):.4f}, "
           f"checkpoint {args.out}")  # fmt: skip

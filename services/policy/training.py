@@ -29,6 +29,7 @@ from services.policy.augmentation import (
 )
 from services.policy.averaging import EMA_FOLDER, WeightAverage, start_average
 from services.policy.checkpoint import (
+    Checkpoint,
     load_checkpoint,
     load_training_state,
     save_checkpoint,
@@ -225,6 +226,17 @@ def _start(
     return config, model, make_optimizer(model, train), 0
 
 
+def _fine_tune(
+    source: Checkpoint, train: TrainConfig, device: torch.device
+) -> tuple[PolicyConfig, BiVLAModel, torch.optim.Optimizer, int]:
+    """A model with ``source``'s config and weights (float16 ones cast to float32), a fresh
+    optimizer and step 0: a new run that starts where another one ended."""
+    torch.manual_seed(train.seed)
+    model = BiVLAModel(source.config).to(device)
+    model.load_state_dict(source.weights)
+    return source.config, model, make_optimizer(model, train), 0
+
+
 def _step(model: BiVLAModel, optimizer: torch.optim.Optimizer, batch: Any, clip: float) -> dict:
     pred, dist = model(batch)
     losses = act_loss(pred, batch, dist, model.config.kl_weight)
@@ -289,14 +301,19 @@ def train(
     config: PolicyConfig, train_config: TrainConfig, dataset: SampleDataset, stats: NormStats,
     embeddings: Mapping[str, np.ndarray] | None, out: Path, *, resume: bool = False,
     dataset_info: dict[str, Any] | None = None, progress: bool = True,
+    init_from: Checkpoint | None = None,
 ) -> TrainResult:  # fmt: skip
     """Train (or resume) a policy into the checkpoint folder ``out``.
 
     Args:
-        config: model config (ignored when resuming: the checkpoint's is used).
-        dataset: DABI samples; ``stats``: their normalisation stats.
+        config: model config (ignored when resuming or with ``init_from``: the checkpoint's
+            is used).
+        dataset: DABI samples; ``stats``: their normalisation stats (with ``init_from``, the
+            checkpoint's: its weights expect them).
         embeddings: task string -> (D,) float32 embedding (bi-vla), ``None`` for bi-act.
         dataset_info: what to record about the data in ``config.json``.
+        init_from: fine-tune: start from this checkpoint's weights with a fresh optimizer at
+            step 0 (not with ``resume``, which continues ``out``'s own run).
     Returns:
         the last step and the logged loss history (also in ``out/train_log.jsonl``).
     """
@@ -306,11 +323,19 @@ def train(
     out.mkdir(parents=True, exist_ok=True)
     if not resume and (out / "config.json").exists():
         raise PolicyConfigError(f"{out} already holds a checkpoint: pass resume or another out")
-    config, model, optimizer, step = _start(config, train_config, out, resume, device)
+    if resume and init_from is not None:
+        raise PolicyConfigError("resume and init_from exclude each other: resume continues out")
+    if init_from is None:
+        config, model, optimizer, step = _start(config, train_config, out, resume, device)
+    else:
+        config, model, optimizer, step = _fine_tune(init_from, train_config, device)
+        stats = init_from.stats
     _check_embeddings(config, embeddings)
     run = _Run(model, optimizer, config, stats, train_config, out)
     run.average = start_average(model, train_config.ema_decay, out, step)
     run.info = {"dataset": dataset_info or {}, "training": asdict(train_config)}
+    if init_from is not None:
+        run.info["init_from"] = {"model_hash": init_from.model_hash, "step": init_from.step}
     model.train()
     _trim_log(out / LOG_FILE, step)
     with (out / LOG_FILE).open("a") as logf:

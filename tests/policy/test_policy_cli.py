@@ -64,6 +64,23 @@ def test_train_with_a_missing_dataset_is_a_one_line_error(tmp_path: Path, capsys
     assert "not found" in capsys.readouterr().err
 
 
+def test_init_from_refuses_resume_and_settings_the_checkpoint_does_not_have(
+    tmp_path: Path, capsys
+) -> None:
+    from policy_helpers import trained_tiny_checkpoint
+
+    source = trained_tiny_checkpoint(tmp_path / "source")
+    base = ["train", "--dataset", str(tmp_path), "--out", str(tmp_path / "o"),
+            "--init-from", str(source)]  # fmt: skip
+    assert main([*base, "--resume"]) == 2
+    assert "--resume continues --out" in capsys.readouterr().err
+    assert main([*base, "--chunk-size", "50"]) == 2  # the tiny checkpoint's k is 5
+    assert "--chunk-size 50 differs from the --init-from checkpoint's 5" in capsys.readouterr().err
+    assert main([*base, "--chunk-size", "5", "--image-size", "32x18", "--encoder", "minilm"]) == 2
+    assert "--encoder 'minilm' differs" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
 def test_bench_policy_is_registered() -> None:
     with pytest.raises(SystemExit) as exit_info:
         build_parser().parse_args(["bench", "policy", "--help"])

@@ -110,6 +110,28 @@ def test_resume_continues_the_step_count_and_the_same_run(tmp_path: Path) -> Non
         torch.testing.assert_close(split[name], value, rtol=1e-5, atol=1e-6, msg=name)
 
 
+def test_init_from_starts_a_new_run_from_a_checkpoints_weights_and_stats(tmp_path: Path) -> None:
+    _fit(tiny_config(), SyntheticDabi(size=4, image_size=(32, 18)), tmp_path / "source", steps=3)
+    source = load_checkpoint(tmp_path / "source")
+    other = SyntheticDabi(size=4, image_size=(32, 18), seed=1)
+    stats = compute_stats(other[i] for i in range(len(other)))
+    still = TrainConfig(steps=2, batch_size=4, lr=0.0, lr_backbone=0.0, log_every=1)
+    result = train(tiny_config(dim_model=64), still, other, stats, fake_embeddings(other.tasks),
+                   tmp_path / "tuned", progress=False, init_from=source)  # fmt: skip
+    assert [row["step"] for row in result.history] == [1, 2]  # step 0, not the source's 3
+    tuned = load_checkpoint(tmp_path / "tuned")
+    assert tuned.config == source.config and tuned.info["init_from"]["model_hash"]
+    assert tuned.info["init_from"] == {"model_hash": source.model_hash, "step": 3}
+    assert np.array_equal(tuned.stats.state_mean, source.stats.state_mean)
+    assert not np.array_equal(stats.state_mean, source.stats.state_mean)
+    learned = [k for k in source.weights if "running_" not in k and "num_batches" not in k]
+    for name in learned:  # lr 0: the source's weights (BatchNorm statistics still move)
+        assert torch.equal(tuned.weights[name], source.weights[name]), name
+    with pytest.raises(PolicyConfigError, match="exclude each other"):
+        train(tiny_config(), still, other, stats, fake_embeddings(other.tasks),
+              tmp_path / "tuned", resume=True, progress=False, init_from=source)  # fmt: skip
+
+
 def test_keep_every_leaves_a_checkpoint_per_kept_step_that_loads(tmp_path: Path) -> None:
     dataset = SyntheticDabi(size=4, image_size=(32, 18))
     _fit(tiny_config(), dataset, tmp_path, steps=4, batch_size=2, keep_every=2, ema_decay=0.9)
