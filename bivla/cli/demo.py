@@ -21,9 +21,9 @@ from bivla.cli.up import add_up_arguments, launcher_for
 
 INSTRUCTIONS = (("put ball downward", "down", 100), ("put ball upward", "up", 104))
 """(instruction, Two-Target condition, scene seed). The seeds are scenes the shipped checkpoint
-succeeded on in ``bivla eval`` and ``bivla run`` (lockstep) and in 3 of 3 demos: the demo
-shows the system working end to end. How often it works is what ``bivla eval`` measures (78 %
-on Two-Target, 60 % of it Up: see the model card)."""
+succeeds on in ``bivla run`` (lockstep; the base weights it was fine-tuned from did too): the
+demo shows the system working end to end. How often it works is what ``bivla eval`` measures
+(Two-Target Up 70-85 % on 20-seed sets, Down 95-100 %: see the model card)."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -128,7 +128,8 @@ def load_init(args: argparse.Namespace) -> Any:
 
     source = load_checkpoint(args.init_from)
     given = {"variant": args.variant, "chunk_size": args.chunk_size,
-             "image_size": tuple(args.image_size)}  # fmt: skip
+             "image_size": tuple(args.image_size), "backbone": args.backbone,
+             "freeze_backbone": args.freeze_backbone}  # fmt: skip
     if source.config.use_language:
         given["encoder"] = args.encoder
     for name, value in given.items():

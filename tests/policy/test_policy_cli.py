@@ -78,6 +78,10 @@ def test_init_from_refuses_resume_and_settings_the_checkpoint_does_not_have(
     assert "--chunk-size 50 differs from the --init-from checkpoint's 5" in capsys.readouterr().err
     assert main([*base, "--chunk-size", "5", "--image-size", "32x18", "--encoder", "minilm"]) == 2
     assert "--encoder 'minilm' differs" in capsys.readouterr().err
+    assert main([*base, "--chunk-size", "5", "--image-size", "32x18", "--freeze-backbone"]) == 2
+    assert "--freeze-backbone True differs from the --init-from checkpoint's False" in (
+        capsys.readouterr().err
+    )
     assert not (tmp_path / "o").exists()
 
 
