@@ -209,10 +209,15 @@ def set_learning_rates(optimizer: torch.optim.Optimizer, train: TrainConfig, ste
     return scale
 
 
+_Start = tuple[PolicyConfig, NormStats, BiVLAModel, torch.optim.Optimizer, int]
+
+
 def _start(
-    config: PolicyConfig, train: TrainConfig, out: Path, resume: bool, device: torch.device
-) -> tuple[PolicyConfig, BiVLAModel, torch.optim.Optimizer, int]:
-    """Build a fresh model or restore one (with optimizer, RNG and step) from ``out``."""
+    config: PolicyConfig, stats: NormStats, train: TrainConfig, out: Path, resume: bool,
+    device: torch.device,
+) -> _Start:  # fmt: skip
+    """Build a fresh model or restore one (with optimizer, RNG, step and the normalisation it
+    was trained with) from ``out``."""
     if resume and (out / "config.json").exists():
         ckpt = load_checkpoint(out)
         model = BiVLAModel(ckpt.config).to(device)
@@ -220,21 +225,19 @@ def _start(
         optimizer = make_optimizer(model, train)
         step = load_training_state(out, optimizer)
         log.info("resuming %s at step %d", out, step)
-        return ckpt.config, model, optimizer, step
+        return ckpt.config, ckpt.stats, model, optimizer, step
     torch.manual_seed(train.seed)
     model = BiVLAModel(config, backbone_weights(config)).to(device)
-    return config, model, make_optimizer(model, train), 0
+    return config, stats, model, make_optimizer(model, train), 0
 
 
-def _fine_tune(
-    source: Checkpoint, train: TrainConfig, device: torch.device
-) -> tuple[PolicyConfig, BiVLAModel, torch.optim.Optimizer, int]:
+def _fine_tune(source: Checkpoint, train: TrainConfig, device: torch.device) -> _Start:
     """A model with ``source``'s config and weights (float16 ones cast to float32), a fresh
     optimizer and step 0: a new run that starts where another one ended."""
     torch.manual_seed(train.seed)
     model = BiVLAModel(source.config).to(device)
     model.load_state_dict(source.weights)
-    return source.config, model, make_optimizer(model, train), 0
+    return source.config, source.stats, model, make_optimizer(model, train), 0
 
 
 def _step(model: BiVLAModel, optimizer: torch.optim.Optimizer, batch: Any, clip: float) -> dict:
@@ -308,8 +311,8 @@ def train(
     Args:
         config: model config (ignored when resuming or with ``init_from``: the checkpoint's
             is used).
-        dataset: DABI samples; ``stats``: their normalisation stats (with ``init_from``, the
-            checkpoint's: its weights expect them).
+        dataset: DABI samples; ``stats``: their normalisation stats (ignored when resuming or
+            with ``init_from``: the checkpoint's are used, its weights expect them).
         embeddings: task string -> (D,) float32 embedding (bi-vla), ``None`` for bi-act.
         dataset_info: what to record about the data in ``config.json``.
         init_from: fine-tune: start from this checkpoint's weights with a fresh optimizer at
@@ -326,10 +329,11 @@ def train(
     if resume and init_from is not None:
         raise PolicyConfigError("resume and init_from exclude each other: resume continues out")
     if init_from is None:
-        config, model, optimizer, step = _start(config, train_config, out, resume, device)
+        config, stats, model, optimizer, step = _start(
+            config, stats, train_config, out, resume, device
+        )
     else:
-        config, model, optimizer, step = _fine_tune(init_from, train_config, device)
-        stats = init_from.stats
+        config, stats, model, optimizer, step = _fine_tune(init_from, train_config, device)
     _check_embeddings(config, embeddings)
     run = _Run(model, optimizer, config, stats, train_config, out)
     run.average = start_average(model, train_config.ema_decay, out, step)

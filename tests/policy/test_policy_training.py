@@ -130,6 +130,11 @@ def test_init_from_starts_a_new_run_from_a_checkpoints_weights_and_stats(tmp_pat
     with pytest.raises(PolicyConfigError, match="exclude each other"):
         train(tiny_config(), still, other, stats, fake_embeddings(other.tasks),
               tmp_path / "tuned", resume=True, progress=False, init_from=source)  # fmt: skip
+    longer = TrainConfig(steps=3, batch_size=4, log_every=1)
+    train(tiny_config(), longer, other, stats, fake_embeddings(other.tasks), tmp_path / "tuned",
+          resume=True, progress=False)  # fmt: skip
+    resumed = load_checkpoint(tmp_path / "tuned")  # a resumed fine-tune keeps its normalisation
+    assert resumed.step == 3 and np.array_equal(resumed.stats.state_mean, source.stats.state_mean)
 
 
 def test_keep_every_leaves_a_checkpoint_per_kept_step_that_loads(tmp_path: Path) -> None:
