@@ -32,6 +32,7 @@ from services.policy.checkpoint import (
     Checkpoint,
     load_checkpoint,
     load_training_state,
+    read_config,
     save_checkpoint,
     save_training_state,
 )
@@ -240,6 +241,18 @@ def _fine_tune(source: Checkpoint, train: TrainConfig, device: torch.device) -> 
     return source.config, source.stats, model, make_optimizer(model, train), 0
 
 
+def _describe(source: Checkpoint | None) -> dict[str, Any] | None:
+    """What ``config.json`` records of a fine-tune's source under ``init_from``."""
+    return None if source is None else {"model_hash": source.model_hash, "step": source.step}
+
+
+def _source_of(out: Path) -> dict[str, Any] | None:
+    """The ``init_from`` record of the run in ``out`` (kept when that run is resumed)."""
+    if not (out / "config.json").exists():
+        return None
+    return read_config(out)[1].get("init_from")
+
+
 def _step(model: BiVLAModel, optimizer: torch.optim.Optimizer, batch: Any, clip: float) -> dict:
     pred, dist = model(batch)
     losses = act_loss(pred, batch, dist, model.config.kl_weight)
@@ -323,11 +336,12 @@ def train(
     torch.set_num_threads(max(1, min(train_config.threads, os.cpu_count() or 1)))
     device = pick_device(train_config.device)
     out = Path(out)
+    if resume and init_from is not None:
+        raise PolicyConfigError("resume and init_from exclude each other: resume continues out")
     out.mkdir(parents=True, exist_ok=True)
     if not resume and (out / "config.json").exists():
         raise PolicyConfigError(f"{out} already holds a checkpoint: pass resume or another out")
-    if resume and init_from is not None:
-        raise PolicyConfigError("resume and init_from exclude each other: resume continues out")
+    source = _source_of(out) if resume else _describe(init_from)
     if init_from is None:
         config, stats, model, optimizer, step = _start(
             config, stats, train_config, out, resume, device
@@ -338,8 +352,8 @@ def train(
     run = _Run(model, optimizer, config, stats, train_config, out)
     run.average = start_average(model, train_config.ema_decay, out, step)
     run.info = {"dataset": dataset_info or {}, "training": asdict(train_config)}
-    if init_from is not None:
-        run.info["init_from"] = {"model_hash": init_from.model_hash, "step": init_from.step}
+    if source is not None:
+        run.info["init_from"] = source
     model.train()
     _trim_log(out / LOG_FILE, step)
     with (out / LOG_FILE).open("a") as logf:

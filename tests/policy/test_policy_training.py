@@ -120,7 +120,7 @@ def test_init_from_starts_a_new_run_from_a_checkpoints_weights_and_stats(tmp_pat
                    tmp_path / "tuned", progress=False, init_from=source)  # fmt: skip
     assert [row["step"] for row in result.history] == [1, 2]  # step 0, not the source's 3
     tuned = load_checkpoint(tmp_path / "tuned")
-    assert tuned.config == source.config and tuned.info["init_from"]["model_hash"]
+    assert tuned.config == source.config
     assert tuned.info["init_from"] == {"model_hash": source.model_hash, "step": 3}
     assert np.array_equal(tuned.stats.state_mean, source.stats.state_mean)
     assert not np.array_equal(stats.state_mean, source.stats.state_mean)
@@ -135,6 +135,7 @@ def test_init_from_starts_a_new_run_from_a_checkpoints_weights_and_stats(tmp_pat
           resume=True, progress=False)  # fmt: skip
     resumed = load_checkpoint(tmp_path / "tuned")  # a resumed fine-tune keeps its normalisation
     assert resumed.step == 3 and np.array_equal(resumed.stats.state_mean, source.stats.state_mean)
+    assert resumed.info["init_from"] == tuned.info["init_from"]
 
 
 def test_keep_every_leaves_a_checkpoint_per_kept_step_that_loads(tmp_path: Path) -> None:
