@@ -68,7 +68,8 @@ def train_model(
     Raises:
         services.policy.errors.DatasetError / PolicyConfigError: bad data or settings.
     """
-    from services.policy.training import TrainConfig, default_lr_decay_steps, train
+    from services.policy.train_config import TrainConfig, default_lr_decay_steps
+    from services.policy.training import train
 
     dataset, stats, tasks, embeddings = load_samples(model, roots, settings)
     dim = len(next(iter(embeddings.values()))) if embeddings else 0

@@ -105,7 +105,8 @@ def training_rate(config: Any, steps: int, batch_size: int) -> dict[str, float]:
     from services.policy.modeling.act import BiVLAModel
     from services.policy.processing import compute_stats
     from services.policy.synthetic import SyntheticDabi
-    from services.policy.training import TrainConfig, _step, make_optimizer
+    from services.policy.train_config import TrainConfig
+    from services.policy.training import _step, make_optimizer
 
     data = SyntheticDabi(batch_size, config.chunk_size, config.image_size)
     samples = [data[i] for i in range(batch_size)]

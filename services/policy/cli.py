@@ -104,8 +104,8 @@ def load_dataset(args: argparse.Namespace) -> tuple[Any, Any, list[str]]:
 
 
 def train_config_from(args: argparse.Namespace) -> Any:
-    """The :class:`~services.policy.training.TrainConfig` of ``bivla train``'s flags."""
-    from services.policy.training import TrainConfig, default_lr_decay_steps
+    """The :class:`~services.policy.train_config.TrainConfig` of ``bivla train``'s flags."""
+    from services.policy.train_config import TrainConfig, default_lr_decay_steps
 
     decay = args.lr_decay_steps
     return TrainConfig(

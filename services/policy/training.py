@@ -19,14 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from services.policy.augmentation import (
-    MAX_IMAGE_SHIFT,
-    MAX_STATE_DROPOUT,
-    MAX_STATE_NOISE,
-    drop_state,
-    perturb_state,
-    shift_images,
-)
+from services.policy.augmentation import drop_state, perturb_state, shift_images
 from services.policy.averaging import EMA_FOLDER, WeightAverage, start_average
 from services.policy.checkpoint import (
     Checkpoint,
@@ -43,118 +36,12 @@ from services.policy.interrupt import StepInterrupt
 from services.policy.modeling.act import BiVLAModel, act_loss
 from services.policy.modeling.backbone import packaged_lite0_weights
 from services.policy.processing import NormStats
+from services.policy.train_config import TrainConfig
 
 log = logging.getLogger(__name__)
 LOG_FILE = "train_log.jsonl"
 KEPT_FOLDER = "steps"
 """Sub-folder of a run's output that holds the checkpoints kept with ``keep_every``."""
-
-
-DECAY_SHARE = 0.25
-"""``bivla train`` decays the learning rates over this share of the steps unless told: the
-shipped checkpoint's recipe (4000 constant + 1200 decayed steps). Measured: the same run at
-4000 steps without decay picked no ball in 20 Two-Target Up trials; after the decay it placed
-12 of 20 (model card of ``checkpoints/bi-vla-default``)."""
-
-
-def default_lr_decay_steps(steps: int) -> int:
-    """The decay length ``bivla train`` uses for a run of ``steps`` steps."""
-    return int(steps * DECAY_SHARE)
-
-
-@dataclass
-class TrainConfig:
-    """Optimisation settings (saved in ``config.json`` under ``training``).
-
-    Attributes:
-        steps: total optimizer steps (a resumed run continues up to this).
-        batch_size: samples per step. lr: transformer/head/FiLM learning rate.
-        lr_backbone: EfficientNet learning rate (ACT: 1e-5). weight_decay: AdamW decay.
-        grad_clip: max gradient norm (0: off). seed: model init, sampling, dropout.
-        save_every, log_every: in steps. num_workers: DataLoader workers (0: main process).
-        device: ``auto`` (cuda when available, else cpu), ``cpu`` or ``cuda``.
-        threads: torch CPU threads.
-        lr_decay_steps: over the last this many steps (of ``steps``) every learning rate falls
-            along a half cosine to ``lr_min_ratio`` times its value (0: constant). Computed from
-            the absolute step, so a resumed run with a larger ``steps`` decays its new tail.
-        state_noise: standard deviation of Gaussian noise added to every sample's normalised
-            follower state (units of the dataset's per-channel std; 0: off). The targets stay
-            clean: meant to teach the policy to steer back to the demonstrations from a state a
-            little off them rather than follow its own drift. On the shipped run's data it did
-            not help (measured in services/policy/README.md).
-        state_dropout: probability with which a training sample's whole normalised follower
-            state is replaced by 0 (the dataset mean; the targets stay clean; 0: off). Meant
-            against the policy following its own joint-state drift (copycat) instead of
-            correcting it from the images: on those samples the images and the instruction are
-            all it has. On the seeds 0-2 data 0.5 raised Two-Source and broke Two-Target
-            (measured in services/policy/README.md).
-        image_shift: random translation of every training image by up to this many pixels
-            in x and y (edge pixels repeated; each sample and camera its own shift; 0: off):
-            the random-shift augmentation of DrQ, so the policy reads where the ball and the
-            gripper are from the picture rather than from the exact pixels of the demos. On the
-            shipped run's data 4 px raised Two-Target and lowered Two-Source (measured in
-            services/policy/README.md).
-        ema_decay: keep an exponential moving average of the weights with this decay and save
-            it as the checkpoint ``out/ema`` beside the trained weights (0: off; 0.999 spans
-            about the last 1000 steps). See :mod:`services.policy.averaging`.
-        keep_every: also keep the weights (and their average) of every this many steps as a
-            checkpoint of their own, ``out/steps/NNNNNN`` (and ``.../ema``), so checkpoints along
-            one run can be evaluated and compared afterwards (0: off). Weights only: a run
-            resumes from ``out``, not from these.
-    """
-
-    steps: int = 3000
-    batch_size: int = 8
-    lr: float = 1e-4
-    lr_backbone: float = 1e-5
-    weight_decay: float = 1e-4
-    grad_clip: float = 10.0
-    seed: int = 0
-    save_every: int = 500
-    log_every: int = 10
-    num_workers: int = 0
-    device: str = "auto"
-    threads: int = 1
-    lr_decay_steps: int = 0
-    lr_min_ratio: float = 0.05
-    state_noise: float = 0.0
-    state_dropout: float = 0.0
-    image_shift: int = 0
-    ema_decay: float = 0.0
-    keep_every: int = 0
-
-    def __post_init__(self) -> None:
-        if not 0 <= self.image_shift <= MAX_IMAGE_SHIFT:
-            raise PolicyConfigError(
-                f"image_shift={self.image_shift}: must be in [0, {MAX_IMAGE_SHIFT}] px"
-            )
-        if not 0.0 <= self.state_noise <= MAX_STATE_NOISE:
-            raise PolicyConfigError(
-                f"state_noise={self.state_noise}: must be in [0, {MAX_STATE_NOISE}] (dataset stds)"
-            )
-        if not 0.0 <= self.state_dropout <= MAX_STATE_DROPOUT:
-            raise PolicyConfigError(
-                f"state_dropout={self.state_dropout}: must be in [0, {MAX_STATE_DROPOUT}]"
-            )
-        if not 0 <= self.lr_decay_steps <= self.steps:
-            raise PolicyConfigError(
-                f"lr_decay_steps={self.lr_decay_steps}: must be in [0, steps={self.steps}]"
-            )
-        if not (self.ema_decay == 0.0 or 0.0 < self.ema_decay < 1.0):
-            raise PolicyConfigError(f"ema_decay={self.ema_decay}: must be 0 (off) or in (0, 1)")
-        if self.keep_every < 0:
-            raise PolicyConfigError(f"keep_every={self.keep_every}: must be >= 0 (0: off)")
-        if not 0.0 <= self.lr_min_ratio <= 1.0:
-            raise PolicyConfigError(f"lr_min_ratio={self.lr_min_ratio}: must be in [0, 1]")
-
-    def lr_scale(self, step: int) -> float:
-        """Multiplier of every base learning rate for optimizer step ``step`` (0-based)."""
-        start = self.steps - self.lr_decay_steps
-        if self.lr_decay_steps == 0 or step < start:
-            return 1.0
-        progress = min(1.0, (step - start + 1) / self.lr_decay_steps)
-        cosine = 0.5 * (1.0 + math.cos(math.pi * progress))
-        return self.lr_min_ratio + (1.0 - self.lr_min_ratio) * cosine
 
 
 @dataclass

@@ -13,7 +13,8 @@ from services.policy.checkpoint import load_checkpoint
 from services.policy.errors import PolicyConfigError
 from services.policy.processing import compute_stats
 from services.policy.synthetic import SyntheticDabi
-from services.policy.training import TrainConfig, train
+from services.policy.train_config import TrainConfig
+from services.policy.training import train
 
 
 class _Net(torch.nn.Module):

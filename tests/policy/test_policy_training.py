@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import json
 import os
 import signal
@@ -21,12 +20,8 @@ from services.policy.errors import CheckpointError, DatasetError, PolicyConfigEr
 from services.policy.modeling.act import PolicyBatch
 from services.policy.processing import compute_stats
 from services.policy.synthetic import SyntheticDabi
-from services.policy.training import (
-    KEPT_FOLDER,
-    LOG_FILE,
-    TrainConfig,
-    train,
-)
+from services.policy.train_config import TrainConfig
+from services.policy.training import KEPT_FOLDER, LOG_FILE, train
 
 
 def _fit(config: PolicyConfig, dataset, out: Path, steps: int, resume: bool = False, **train_args):
@@ -157,20 +152,6 @@ def test_keep_every_leaves_a_checkpoint_per_kept_step_that_loads(tmp_path: Path)
 def test_without_keep_every_no_step_checkpoints_are_written(tmp_path: Path) -> None:
     _fit(tiny_config(), SyntheticDabi(size=4, image_size=(32, 18)), tmp_path, steps=2)
     assert not (tmp_path / KEPT_FOLDER).exists()
-    with pytest.raises(PolicyConfigError, match="keep_every=-1"):
-        TrainConfig(keep_every=-1)
-
-
-def test_lr_decay_is_a_half_cosine_over_the_last_steps() -> None:
-    config = TrainConfig(steps=10, lr_decay_steps=4, lr_min_ratio=0.1)
-    scales = [config.lr_scale(step) for step in range(10)]
-    assert scales[:6] == [1.0] * 6  # constant until the last 4 steps
-    assert scales[9] == pytest.approx(0.1)  # the last step runs at the floor
-    assert scales[7] == pytest.approx(0.1 + 0.9 * 0.5)  # half way down the cosine
-    assert all(a > b for a, b in itertools.pairwise(scales[5:]))
-    assert TrainConfig(steps=10).lr_scale(9) == 1.0  # off by default
-    with pytest.raises(PolicyConfigError, match="lr_decay_steps=11"):
-        TrainConfig(steps=10, lr_decay_steps=11)
 
 
 def test_a_resumed_run_decays_its_new_tail_with_the_rates_it_is_given(tmp_path: Path) -> None:
@@ -180,15 +161,6 @@ def test_a_resumed_run_decays_its_new_tail_with_the_rates_it_is_given(tmp_path: 
                    lr_decay_steps=2, lr_min_ratio=0.5, resume=True)  # fmt: skip
     lrs = [row["lr"] for row in resumed.history]
     assert lrs == pytest.approx([2e-3, 2e-3 * 0.75, 1e-3])  # steps 4, 5, 6
-
-
-def test_augmentation_out_of_range_is_refused_naming_the_field() -> None:
-    with pytest.raises(PolicyConfigError, match=r"state_noise=-0\.1"):
-        TrainConfig(state_noise=-0.1)
-    with pytest.raises(PolicyConfigError, match=r"state_dropout=1\.0"):
-        TrainConfig(state_dropout=1.0)
-    with pytest.raises(PolicyConfigError, match="image_shift=17"):
-        TrainConfig(image_shift=17)
 
 
 def test_same_seed_gives_the_same_first_loss(tmp_path: Path) -> None:
