@@ -47,6 +47,8 @@ class EpisodeResult:
         duration: episode time at the end, s. watchdog: watchdog reasons, in order.
         detail: the episode-ended event's facts (autonomous: ``chunks``, ``chunk_rtt_median_ms``,
             ``chunk_rtt_p99_ms``, ``watchdog_holds``, ``failed_requests``).
+        reason: why it ended, as the robot said (a fault's cause, ``stopped by request``, ...;
+            empty for the judge's outcomes).
     """
 
     episode: str
@@ -55,7 +57,22 @@ class EpisodeResult:
     duration: float | None = None
     watchdog: list[str] = field(default_factory=list)
     detail: dict[str, str | int | float | bool] = field(default_factory=dict)
+    reason: str = ""
     _start: float | None = None
+
+    def apply(self, event: Event) -> None:
+        """Fold one of this episode's events into the result."""
+        if event.kind is EventKind.EPISODE_STARTED:
+            self._start = event.time
+        elif event.kind is EventKind.PHASE and event.phase is not None:
+            self.phases[event.phase.value] = event.time - (self._start or 0.0)
+        elif event.kind is EventKind.WATCHDOG:
+            self.watchdog.append(event.reason)
+        elif event.kind is EventKind.EPISODE_ENDED:
+            self.outcome = event.outcome.value if event.outcome else "unknown"
+            self.duration = float(event.detail.get("duration", 0.0))
+            self.detail = dict(event.detail)
+            self.reason = event.reason
 
 
 class RobotClient:
@@ -81,17 +98,7 @@ class RobotClient:
         if not event.episode:
             return
         with self._changed:
-            result = self._results.setdefault(event.episode, EpisodeResult(event.episode))
-            if event.kind is EventKind.EPISODE_STARTED:
-                result._start = event.time
-            elif event.kind is EventKind.PHASE and event.phase is not None:
-                result.phases[event.phase.value] = event.time - (result._start or 0.0)
-            elif event.kind is EventKind.WATCHDOG:
-                result.watchdog.append(event.reason)
-            elif event.kind is EventKind.EPISODE_ENDED:
-                result.outcome = event.outcome.value if event.outcome else "unknown"
-                result.duration = float(event.detail.get("duration", 0.0))
-                result.detail = dict(event.detail)
+            self._results.setdefault(event.episode, EpisodeResult(event.episode)).apply(event)
             self._changed.notify_all()
 
     def control(self, action: ControlAction, message: ControlRequest | None = None) -> RobotStatus:

@@ -88,10 +88,17 @@ def _episodes(session, args: argparse.Namespace, language: bool, say) -> list[An
             result.seed = seed  # type: ignore[attr-defined]
             results.append(result)
             done = f"[{len(results)}/{args.seeds}]"
-            where = _ball(result.detail).get("ball_in")
-            ball = "" if where is None else f", ball in {','.join(where) or 'no target'}"
-            say(f"{done} seed {seed}: {result.outcome} phases {sorted(result.phases)}{ball}")
+            say(f"{done} seed {seed}: {progress_line(result)}")
     return results
+
+
+def progress_line(result: Any) -> str:
+    """One episode for the progress log: outcome (with the robot's reason, if it gave one),
+    phases reached, where the ball ended."""
+    outcome = f"{result.outcome} ({result.reason})" if result.reason else str(result.outcome)
+    where = _ball(result.detail).get("ball_in")
+    ball = "" if where is None else f", ball in {','.join(where) or 'no target'}"
+    return f"{outcome} phases {sorted(result.phases)}{ball}"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -165,8 +172,9 @@ def ball_tally(episodes: list[dict[str, Any]]) -> dict[str, int]:
 
 def _report(args: argparse.Namespace, results: list[Any]) -> None:
     episodes = [
-        {"seed": r.seed, "outcome": r.outcome, "phases": r.phases, "duration": r.duration,
-         "watchdog": r.watchdog, "chunks": _chunk_figures(r.detail), **_ball(r.detail)}
+        {"seed": r.seed, "outcome": r.outcome, "reason": r.reason, "phases": r.phases,
+         "duration": r.duration, "watchdog": r.watchdog, "chunks": _chunk_figures(r.detail),
+         **_ball(r.detail)}
         for r in results
     ]  # fmt: skip
     report = {"task": args.task, "condition": args.condition, "clock": args.clock,

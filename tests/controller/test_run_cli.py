@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from bivla.robot_client import EpisodeResult
-from services.controller.run_cli import _report, chunk_summary, summary
+from services.controller.run_cli import _report, chunk_summary, progress_line, summary
 
 
-def result(outcome: str, phases: dict[str, float], **detail) -> EpisodeResult:
-    return EpisodeResult("e", outcome=outcome, phases=phases, detail=detail)
+def result(outcome: str, phases: dict[str, float], reason: str = "", **detail) -> EpisodeResult:
+    return EpisodeResult("e", outcome=outcome, phases=phases, detail=detail, reason=reason)
 
 
 def test_rates_and_chunk_figures_over_episodes() -> None:
@@ -52,3 +52,24 @@ def test_the_report_says_where_each_ball_ended(capsys) -> None:
     args.json = False
     _report(args, results)
     assert "ball ended in: none 1, unknown 1, up 2" in capsys.readouterr().out
+
+
+def test_a_fault_says_why_in_the_progress_line_and_the_report(capsys) -> None:
+    import argparse
+    import json
+
+    fault = result("fault", {}, reason="gripper speed 0.31 m/s > 0.2", ball_x=0.2, ball_y=0.0,
+                   ball_in="")  # fmt: skip
+    fault.seed = 111
+    done = result("success", {"pick": 1, "move": 2, "place": 3}, ball_x=0.1, ball_y=0.1,
+                  ball_in="up")  # fmt: skip
+    done.seed = 112
+    assert progress_line(fault) == (
+        "fault (gripper speed 0.31 m/s > 0.2) phases [], ball in no target"
+    )
+    assert progress_line(done) == "success phases ['move', 'pick', 'place'], ball in up"
+    args = argparse.Namespace(task="two-target", condition="up", clock="realtime",
+                              policy=None, json=True)  # fmt: skip
+    _report(args, [fault, done])
+    episodes = json.loads(capsys.readouterr().out)["episodes"]
+    assert [e["reason"] for e in episodes] == ["gripper speed 0.31 m/s > 0.2", ""]
