@@ -23,7 +23,7 @@ INSTRUCTIONS = (("put ball downward", "down", 100), ("put ball upward", "up", 10
 """(instruction, Two-Target condition, scene seed). The seeds are scenes the shipped checkpoint
 succeeds on in ``bivla run`` (lockstep; the weights it was fine-tuned from did too): the
 demo shows the system working end to end. How often it works is what ``bivla eval`` measures
-(Two-Target Up 90 %, Down 95 % over seeds 100-119: see the model card)."""
+(Two-Target Up 90 %, Down 95 % in ``bivla run`` over seeds 100-119: see the model card)."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
