@@ -86,6 +86,8 @@ _INT_MIN, _INT_MAX = -(2**63), 2**64 - 1  # what msgpack can carry
 
 
 def _check_int(value: Any, path: str) -> int:
+    if type(value) is int and _INT_MIN <= value <= _INT_MAX:  # the common case, fast
+        return value
     if isinstance(value, bool) or not isinstance(value, int | np.integer):
         _fail(path, "int", value)
     if not _INT_MIN <= value <= _INT_MAX:
@@ -94,6 +96,8 @@ def _check_int(value: Any, path: str) -> int:
 
 
 def _check_float(value: Any, path: str) -> float:
+    if type(value) is float and math.isfinite(value):  # the common case, fast
+        return value
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
         _fail(path, "float", value)
     result = float(value)
@@ -138,6 +142,8 @@ def _enum_field(kind: type[enum.StrEnum]) -> Field:
     allowed = ", ".join(m.value for m in kind)
 
     def check(value: Any, path: str) -> enum.StrEnum:
+        if type(value) is kind:
+            return value
         try:
             return kind(value)
         except ValueError:
@@ -149,16 +155,20 @@ def _enum_field(kind: type[enum.StrEnum]) -> Field:
 def _array_field(spec: ArraySpec) -> Field:
     dtype = np.dtype(spec.dtype)
 
+    exact_shape = spec.shape if None not in spec.shape else None
+    check_finite = spec.finite and dtype.kind == "f"
+
     def check(value: Any, path: str) -> np.ndarray:
-        array = np.asarray(value)
+        array = value if type(value) is np.ndarray else np.asarray(value)
         if array.dtype != dtype:
             if not np.can_cast(array.dtype, dtype, casting="same_kind"):
                 raise InvalidMessageError(
                     f"{path}: expected dtype {dtype.name}, got {array.dtype.name}"
                 )
             array = array.astype(dtype)
-        _check_shape(array, spec, path)
-        if spec.finite and dtype.kind == "f" and not np.isfinite(array).all():
+        if array.shape != exact_shape:
+            _check_shape(array, spec, path)
+        if check_finite and not np.isfinite(array).all():
             raise InvalidMessageError(f"{path}: NaN or infinite values are not allowed")
         return array
 
@@ -189,12 +199,15 @@ def _check_shape(array: np.ndarray, spec: ArraySpec, path: str) -> None:
         )
 
 
+_ARRAY_KEYS = frozenset({"dtype", "shape", "data"})
+
+
 def _array_from_wire(raw: Any, path: str) -> np.ndarray:
-    if not isinstance(raw, dict) or set(raw) != {"dtype", "shape", "data"}:
+    if not isinstance(raw, dict) or raw.keys() != _ARRAY_KEYS:
         raise InvalidMessageError(f"{path}: expected an array map with dtype, shape and data")
     try:
         dtype = np.dtype(raw["dtype"])
-        shape = tuple(int(d) for d in raw["shape"])
+        shape = tuple(map(int, raw["shape"]))
     except (TypeError, ValueError) as exc:
         raise InvalidMessageError(f"{path}: bad array header: {exc}") from None
     if dtype.hasobject or dtype.kind not in "biuf":
@@ -307,12 +320,20 @@ def fields_of(cls: type) -> tuple[Field, ...]:
     return cached
 
 
+_CHECKS: dict[type, tuple[tuple[str, Callable[[Any, str], Any], str], ...]] = {}
+
+
 def check_fields(message: Any) -> None:
     """Validate and normalise every field of a (frozen) message dataclass in place."""
     cls = type(message)
-    for field in fields_of(cls):
-        value = field.check(getattr(message, field.name), f"{cls.__name__}.{field.name}")
-        object.__setattr__(message, field.name, value)
+    checks = _CHECKS.get(cls)
+    if checks is None:  # (name, check, path) per field, the paths built once per class
+        checks = _CHECKS[cls] = tuple(
+            (f.name, f.check, f"{cls.__name__}.{f.name}") for f in fields_of(cls)
+        )
+    values = message.__dict__  # a frozen dataclass's fields, written without its __setattr__
+    for name, check, path in checks:
+        values[name] = check(values[name], path)
 
 
 def dump_fields(message: Any) -> dict[str, Any]:
@@ -320,13 +341,19 @@ def dump_fields(message: Any) -> dict[str, Any]:
     return {f.name: f.dump(getattr(message, f.name)) for f in fields_of(type(message))}
 
 
+_NAMES: dict[type, frozenset[str]] = {}
+
+
 def load_fields(cls: type, raw: Any, path: str) -> Any:
     """Build ``cls`` from its msgpack-native map; raises :class:`InvalidMessageError`."""
     if not isinstance(raw, dict):
         raise InvalidMessageError(f"{path}: expected a map of fields, got {type(raw).__name__}")
     known = fields_of(cls)
-    unknown = set(raw) - {f.name for f in known}
-    if unknown:
+    names = _NAMES.get(cls)
+    if names is None:
+        names = _NAMES[cls] = frozenset(f.name for f in known)
+    if not raw.keys() <= names:
+        unknown = set(raw) - names
         raise InvalidMessageError(f"{path}: unknown field(s) {sorted(map(str, unknown))}")
     values: dict[str, Any] = {}
     for field in known:

@@ -27,6 +27,9 @@ def test_enums_and_dtypes_are_normalised() -> None:
     s = sample(leader=np.zeros((3, 5), np.float32), mode="teleop")
     assert s.mode is RobotMode.TELEOP
     assert s.leader.dtype == np.float64
+    listed = sample(follower=[[1, 2, 3, 4, 5]] * 3, seq=np.int64(7), time=np.float32(0.5))
+    assert listed.follower.dtype == np.float64 and listed.follower.shape == (3, 5)
+    assert type(listed.seq) is int and type(listed.time) is float
 
 
 @pytest.mark.parametrize(
@@ -35,6 +38,8 @@ def test_enums_and_dtypes_are_normalised() -> None:
         ({"leader": np.zeros((3, 4))}, r"JointSample.leader: expected shape float64\[3, 5\]"),
         ({"leader": np.full((3, 5), np.nan)}, "NaN"),
         ({"time": float("inf")}, "finite"),
+        ({"time": float("nan")}, "finite"),
+        ({"seq": 2**64}, "does not fit in 64 bits"),
         ({"seq": 1.5}, "expected int"),
         ({"seq": True}, "expected int"),
         ({"mode": "sleep"}, "expected one of hold, teleop, autonomous, fault"),
