@@ -5,7 +5,10 @@ subscribes to everything the robot publishes from this process, runs autonomous 
 back to back for ``--seconds``, then stops the robot and prints one JSON document: tick lateness
 (median, p99, share later than 0.5 ms, longest miss run), samples lost at the subscriber,
 end-to-end latency of a joint sample (tick -> subscriber callback) and the chunk query round
-trip with the replay policy (median, p99).
+trip with the replay policy (median, p99). To tell the causes of late ticks apart it also
+reports the loop thread's page faults and context switches (``loop_thread``) and the share of
+each CPU's time the hypervisor took during the episodes (``cpu_steal_share``; see
+:mod:`services.controller.oscounters`).
 """
 
 from __future__ import annotations
@@ -118,6 +121,7 @@ def _measure(args: argparse.Namespace, env: dict[str, str], tmp: Path, tap: _Tap
     from bivla.bus import BusSettings, Subscription, open_session
     from bivla.messages import Frame, JointSample
     from bivla.robot_client import RobotClient
+    from services.controller.oscounters import read_cpu_times, steal_shares
 
     policy = _spawn(["replay-policy", str(tmp / "demo.npz")], env)
     robot = _spawn(["robot", "--clock", "realtime", "--stats-out", str(tmp / "robot.json")], env)
@@ -129,13 +133,16 @@ def _measure(args: argparse.Namespace, env: dict[str, str], tmp: Path, tap: _Tap
                 Subscription(session, "bivla/omx0/camera/*", tap.frame, Frame),
             ):
                 say(f"running autonomous episodes for {args.seconds:g} s ...")
+                cpu_before = read_cpu_times()
                 with RobotClient(session) as client:
                     outcomes = run_episodes(client, args.seconds, say)
+                cpu_after = read_cpu_times()
                 time.sleep(0.5)
     finally:
         _interrupt(robot)
         _interrupt(policy)
-    return outcomes
+    steal = steal_shares(cpu_before, cpu_after) if cpu_before and cpu_after else None
+    return outcomes, steal
 
 
 def run(args: argparse.Namespace) -> int:
@@ -157,7 +164,7 @@ def run(args: argparse.Namespace) -> int:
     scripted_demonstration("two-target", "up", DEMO_SEED).save(tmp / "demo.npz")
     tap = _Tap()
     with embedded_router([endpoint]):
-        outcomes = _measure(args, env, tmp, tap, say)
+        outcomes, steal = _measure(args, env, tmp, tap, say)
     stats = json.loads((tmp / "robot.json").read_text())
     seq = np.asarray(tap.seq)
     lost = int(np.clip(np.diff(np.sort(seq)) - 1, 0, None).sum()) if seq.size > 1 else None
@@ -186,6 +193,8 @@ def run(args: argparse.Namespace) -> int:
                 for k, v in percentiles(tap.latency).items()
             },
         },
+        "loop_thread": stats["loop_thread"],
+        "cpu_steal_share": steal,
         "outbox_dropped": stats["outbox_dropped"],
         "chunk_round_trip_ms": stats["chunk_round_trip_ms"],
         "watchdog_holds": stats["watchdog_holds"],

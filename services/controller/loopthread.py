@@ -17,6 +17,7 @@ import threading
 from collections.abc import Iterator
 
 from services.controller.errors import LoopError
+from services.controller.oscounters import ThreadCounters, read_thread_counters
 
 log = logging.getLogger(__name__)
 
@@ -62,6 +63,15 @@ class LoopThread:
             log.warning("%s; the loop runs without it", exc)
             self.cpu = None
         self.refresh()
+        self._start_counters = read_thread_counters(self._tid)
+
+    def counters(self) -> ThreadCounters | None:
+        """Page faults and context switches of the loop thread since this object was made
+        (``None`` where ``/proc`` cannot say); see :mod:`services.controller.oscounters`."""
+        now = read_thread_counters(self._tid)
+        if now is None or self._start_counters is None:
+            return None
+        return now.since(self._start_counters)
 
     def refresh(self) -> None:
         if self.cpu is None or not self._others:

@@ -110,9 +110,9 @@ class LoopTimer:
         self.period, self.capacity = period, capacity
         self.spin_margin, self.miss_threshold = spin_margin, miss_threshold
         self.resync_after = resync_after
-        self._start = np.zeros(capacity)
-        self._late = np.zeros(capacity)
-        self._end = np.zeros(capacity)
+        # np.full writes every page now: np.zeros maps them lazily, and the first write to a
+        # page (every 512 ticks per array) was a page fault in the middle of a tick.
+        self._start, self._late, self._end = (np.full(capacity, 0.0) for _ in range(3))
         self.ticks = 0
         self.resyncs = 0
         self._t0 = self._deadline = 0.0

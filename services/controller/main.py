@@ -97,7 +97,8 @@ def _stats(robot: Robot, outbox: Outbox, policy: PolicyLink, streamer: StreamerP
     if streamer is not None:
         published, dropped = published + streamer.published, dropped + streamer.lost
     return run_stats(robot.timer.stats(), published, dropped, policy.round_trips_ms,
-                     policy.failures, robot.watchdog_holds, robot.episodes_run)  # fmt: skip
+                     policy.failures, robot.watchdog_holds, robot.episodes_run,
+                     robot.loop_counters)  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:

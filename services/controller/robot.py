@@ -44,6 +44,7 @@ from services.controller.frames import FrameSettings, FrameSource
 from services.controller.loopthread import LoopThread, frozen_heap
 from services.controller.looptimer import ClockMode, LoopTimer
 from services.controller.modes import Mode
+from services.controller.oscounters import ThreadCounters
 from services.controller.robot_commands import RobotCommands
 from services.controller.robot_settings import RobotSettings
 from services.controller.scene import Scene, load_scene
@@ -123,6 +124,8 @@ class Robot(RobotCommands):
         self.episode: Episode | None = None
         self.episodes_run = 0
         self.watchdog_holds = 0
+        self.loop_counters: ThreadCounters | None = None
+        """What the OS did to the loop thread during the last :meth:`run` (after it ends)."""
         self.policy_model: str | None = None
         self.last_outcome: Outcome | None = None
         self.instruction: tuple[str, np.ndarray | None, str | None] | None = None
@@ -161,21 +164,30 @@ class Robot(RobotCommands):
         thread = LoopThread(s.loop_nice, s.loop_cpu)
         with frozen_heap(s.clock == "realtime"):
             timer.start()
-            while not stop.is_set() and (max_ticks is None or ticks < max_ticks):
-                lockstep = s.clock == "lockstep" and self.episode is not None
-                timer.mode = ClockMode.LOCKSTEP if lockstep else ClockMode.REALTIME
-                timer.wait()
-                self.commands.drain(self.execute)
-                if s.clock == "lockstep" and self.episode is None:
-                    self._wait_for_start(resend_frames=ticks % IDLE_FRAME_LOOPS == 0)
-                else:
-                    self.tick()
-                timer.done()
-                ticks += 1
-                if progress is not None and ticks % 100 == 0:
-                    progress()
-                if ticks % 1000 == 0:
-                    thread.refresh()
+            try:
+                while not stop.is_set() and (max_ticks is None or ticks < max_ticks):
+                    self._loop_pass(ticks)
+                    ticks += 1
+                    if progress is not None and ticks % 100 == 0:
+                        progress()
+                    if ticks % 1000 == 0:
+                        thread.refresh()
+            finally:
+                self.loop_counters = thread.counters()
+
+    def _loop_pass(self, ticks: int) -> None:
+        """Wait for the tick's deadline, run queued commands, then tick (or, a lockstep scene
+        waiting for its start, only look after it)."""
+        s, timer = self.settings, self.timer
+        lockstep = s.clock == "lockstep" and self.episode is not None
+        timer.mode = ClockMode.LOCKSTEP if lockstep else ClockMode.REALTIME
+        timer.wait()
+        self.commands.drain(self.execute)
+        if s.clock == "lockstep" and self.episode is None:
+            self._wait_for_start(resend_frames=ticks % IDLE_FRAME_LOOPS == 0)
+        else:
+            self.tick()
+        timer.done()
 
     def tick(self) -> None:
         """One 1 kHz period: leader side, controller + physics, outputs, judge."""

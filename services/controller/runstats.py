@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from services.controller.looptimer import LoopStats
+from services.controller.oscounters import ThreadCounters
 
 
 def percentiles(values: list[float] | np.ndarray) -> dict[str, float | int | None]:
@@ -32,9 +33,11 @@ def run_stats(
     policy_failures: int,
     watchdog_holds: int,
     episodes: int,
+    loop_thread: ThreadCounters | None = None,
 ) -> dict[str, Any]:
     return {
         "loop": loop.as_dict(),
+        "loop_thread": None if loop_thread is None else loop_thread.as_dict(),
         "published": published,
         "outbox_dropped": dropped,
         "chunk_round_trip_ms": percentiles(round_trips_ms),

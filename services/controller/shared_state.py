@@ -108,7 +108,9 @@ class SharedState:
     Args:
         buffer: at least ``layout.size`` bytes.
         layout: where everything is.
-        create: write a fresh header (the loop's side); otherwise check the magic number.
+        create: zero the block and write a fresh header (the loop's side); otherwise check
+            the magic number. Zeroing writes every page now, so the loop's first pass through
+            the ring is not one page fault every 15 ticks.
     """
 
     def __init__(self, buffer: memoryview | bytearray, layout: Layout, create: bool) -> None:
@@ -125,7 +127,7 @@ class SharedState:
             for i in range(layout.cameras)
         ]
         if create:
-            self.header[:] = 0
+            np.frombuffer(buffer, np.uint8, layout.size)[:] = 0
             self.header[_Header.MAGIC] = MAGIC
             self.header[_Header.CAPACITY] = layout.capacity
             self.header[_Header.FRAME_BYTES] = layout.frame_bytes

@@ -30,6 +30,11 @@ def test_bench_robot_replays_the_demo_on_its_own_scene_and_reports_every_figure(
     assert subscriber["samples"] > 5000 and subscriber["lost"] == 0
     assert subscriber["frames"] > 0 and subscriber["latency_ms"]["median"] > 0
     assert report["chunk_round_trip_ms"]["count"] > 0
+    # what the OS did to the loop, to tell the causes of late ticks apart
+    assert set(report["loop_thread"]) == {"minor_faults", "major_faults", "voluntary_switches",
+                                          "involuntary_switches"}  # fmt: skip
+    steal = report["cpu_steal_share"]
+    assert steal and all(0 <= share <= 1 for share in steal.values())
     # Every episode resets to the scene the replayed demonstration was recorded on, so none
     # is refused or faults (replaying it on other scenes used to hit the safety limits).
     assert report["episodes"] and not {"refused", "fault"} & set(report["episodes"]), report

@@ -4,6 +4,7 @@ so the ticks between the commands (which depend on how fast they arrive) change 
 from __future__ import annotations
 
 import contextlib
+import sys
 import threading
 from collections.abc import Iterator
 
@@ -75,6 +76,16 @@ def test_a_reset_settles_a_fixed_number_of_ticks_on_a_camera_frame() -> None:
         settled = robot.seq - before
         assert SETTLE_TICKS <= settled < SETTLE_TICKS + 10 and robot.seq % 10 == 0
         assert len(outputs.samples) == robot.seq  # every settle tick was published
+
+
+def test_a_run_keeps_what_the_os_did_to_the_loop_thread() -> None:
+    with lockstep_robot() as (robot, _outputs):
+        assert robot.loop_counters is None
+        robot.run(threading.Event(), max_ticks=5)
+        counters = robot.loop_counters
+    if sys.platform.startswith("linux"):
+        assert counters is not None and counters.minor_faults >= 0
+        assert counters.voluntary_switches >= 0 and counters.involuntary_switches >= 0
 
 
 def test_an_idle_lockstep_robot_still_reports_mode_changes() -> None:
