@@ -59,6 +59,15 @@ def test_steal_share_per_cpu_between_two_readings() -> None:
     assert steal_shares(before, after) == {"cpu0": 0.05, "cpu1": 0.0}
 
 
+def test_without_proc_the_readers_say_nothing(tmp_path) -> None:
+    assert read_thread_counters(123, proc=tmp_path) is None
+    assert read_cpu_times(proc=tmp_path) is None
+    (tmp_path / "self" / "task" / "7").mkdir(parents=True)
+    (tmp_path / "self" / "task" / "7" / "stat").write_text("7 (x) R 1")  # truncated
+    (tmp_path / "self" / "task" / "7" / "status").write_text(STATUS)
+    assert read_thread_counters(7, proc=tmp_path) is None
+
+
 @linux_only
 def test_a_thread_that_touches_fresh_pages_shows_minor_faults() -> None:
     tid = threading.get_native_id()
