@@ -11,6 +11,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from bivla.messages import ActionChunk, ControlAction, ControlRequest, EventKind, RobotMode
+from services.controller.oscounters import ThreadCounters
 from services.controller.robot import SETTLE_TICKS, Robot
 from services.controller.robot_settings import RobotSettings
 
@@ -83,9 +84,8 @@ def test_a_run_keeps_what_the_os_did_to_the_loop_thread() -> None:
         assert robot.loop_counters is None
         robot.run(threading.Event(), max_ticks=5)
         counters = robot.loop_counters
-    if sys.platform.startswith("linux"):
-        assert counters is not None and counters.minor_faults >= 0
-        assert counters.voluntary_switches >= 0 and counters.involuntary_switches >= 0
+    if sys.platform.startswith("linux"):  # elsewhere /proc cannot say and it stays None
+        assert isinstance(counters, ThreadCounters)
 
 
 def test_an_idle_lockstep_robot_still_reports_mode_changes() -> None:
