@@ -1,4 +1,8 @@
-"""``bivla bench policy``: parameter count, batch-1 CPU latency per chunk, training samples/s.
+"""``bivla bench policy``: parameter count, CPU latency per chunk, training samples/s.
+
+``inference_batch1`` is the default runtime (``--runtime``, OpenVINO on CPU), ``eager`` the
+torch reference, measured in the same run, with their ratio as ``speedup_vs_eager``;
+``inference_batch8`` gives the default runtime's time for 8 observations in one call.
 
 Wall times on a shared machine include waiting for a core, so CPU-time figures (process time
 of the single-threaded work: what one idle core would give) are reported beside them.
@@ -27,6 +31,8 @@ def register(targets: argparse._SubParsersAction) -> None:
     p.add_argument("--train-steps", type=int, default=5, help="timed training steps (0: skip)")
     p.add_argument("--batch-size", type=int, default=8)
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--runtime", choices=("auto", "openvino", "torch"), default="auto",
+                   help="runtime of inference_batch1 (eager is measured too)")  # fmt: skip
     p.add_argument("--freeze-backbone", action="store_true")
     p.set_defaults(func=run)
 
@@ -60,8 +66,9 @@ def _observation(policy: Any) -> Any:
                        overhead=frames["overhead"], gripper=frames["gripper"])  # fmt: skip
 
 
-def latency(policy: Any, iterations: int) -> dict[str, float]:
-    """Median and p99 of ``predict`` wall time (ms) and of the model alone."""
+def latency(policy: Any, iterations: int) -> dict[str, Any]:
+    """Median and p99 of ``predict`` wall time (ms) and of the model alone, on the policy's
+    runtime (named in the result)."""
     obs = _observation(policy)
     for _ in range(3):
         policy.predict(obs)
@@ -81,20 +88,36 @@ def latency(policy: Any, iterations: int) -> dict[str, float]:
             "predict_ms_p99": float(np.percentile(total, 99)),
             "predict_cpu_ms_median": float(np.median(cpu)),
             "predict_cpu_ms_p99": float(np.percentile(cpu, 99)),
-            "model_ms_median": float(np.median(bare)), "iterations": iterations}  # fmt: skip
+            "model_ms_median": float(np.median(bare)), "iterations": iterations,
+            "runtime": policy.runtime.name}  # fmt: skip
 
 
-def _random_policy(freeze: bool) -> Any:
+def batched_latency(policy: Any, batch: int, iterations: int) -> dict[str, Any]:
+    """Median wall time (ms) of ``predict_many`` over ``batch`` observations, and per one."""
+    observations = [_observation(policy)] * batch
+    policy.predict_many(observations)
+    times = []
+    for _ in range(iterations):
+        start = time.perf_counter()
+        policy.predict_many(observations)
+        times.append((time.perf_counter() - start) * 1000)
+    median = float(np.median(times))
+    return {"batch": batch, "predict_ms_median": median,
+            "per_observation_ms": median / batch, "iterations": iterations,
+            "runtime": policy.runtime.name}  # fmt: skip
+
+
+def _random_checkpoint(folder: Path, freeze: bool) -> Path:
+    """A checkpoint of the default config with random weights, written into ``folder``."""
+    from services.policy.checkpoint import save_checkpoint
     from services.policy.configuration import PolicyConfig
-    from services.policy.inference import Policy
     from services.policy.modeling.act import BiVLAModel
     from services.policy.processing import NormStats
 
     config = PolicyConfig(freeze_backbone=freeze, pretrained=False)
     stats = NormStats(np.zeros(15), np.ones(15), np.zeros(15), np.ones(15))
-    import torch
-
-    return Policy(BiVLAModel(config), stats, "random-default", torch.device("cpu"))
+    save_checkpoint(folder, BiVLAModel(config), config, stats, step=0)
+    return folder
 
 
 def training_rate(config: Any, steps: int, batch_size: int) -> dict[str, float]:
@@ -126,15 +149,24 @@ def training_rate(config: Any, steps: int, batch_size: int) -> dict[str, float]:
 
 
 def run(args: argparse.Namespace) -> int:
+    import tempfile
+
     import torch
 
+    torch.set_num_threads(args.threads)
+    with tempfile.TemporaryDirectory(prefix="bivla-bench-") as tmp:
+        random = Path(tmp) / "random"
+        checkpoint = args.checkpoint or _random_checkpoint(random, args.freeze_backbone)
+        report = measure(args, checkpoint)
+    print(json.dumps(report, indent=1))
+    return 0
+
+
+def measure(args: argparse.Namespace, checkpoint: Path) -> dict[str, Any]:
     from services.policy.inference import Policy
 
-    torch.set_num_threads(args.threads)
-    if args.checkpoint:
-        policy = Policy.load(args.checkpoint, threads=args.threads)
-    else:
-        policy = _random_policy(args.freeze_backbone)
+    policy = Policy.load(checkpoint, threads=args.threads, runtime=args.runtime)
+    eager = Policy.load(checkpoint, threads=args.threads, runtime="torch")
     config = policy.config
     report: dict[str, Any] = {
         "target": "policy", "checkpoint": str(args.checkpoint) if args.checkpoint else None,
@@ -143,8 +175,12 @@ def run(args: argparse.Namespace) -> int:
         "freeze_backbone": config.freeze_backbone,
         "parameters": count_parameters(policy.model),
         "inference_batch1": latency(policy, args.iterations),
+        "eager": latency(eager, args.iterations),
+        "inference_batch8": batched_latency(policy, 8, max(3, args.iterations // 5)),
     }  # fmt: skip
+    report["speedup_vs_eager"] = (
+        report["eager"]["predict_ms_median"] / report["inference_batch1"]["predict_ms_median"]
+    )
     if args.train_steps > 0:
         report["training_cpu"] = training_rate(config, args.train_steps, args.batch_size)
-    print(json.dumps(report, indent=1))
-    return 0
+    return report

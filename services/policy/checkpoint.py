@@ -40,6 +40,7 @@ class Checkpoint:
     step: int = 0
     info: dict[str, Any] = field(default_factory=dict)
     model_hash: str = ""
+    weights_sha256: str = ""
 
 
 def _replace(path: Path, write: Any) -> None:
@@ -67,7 +68,7 @@ def save_checkpoint(
 
 
 def file_hash(path: Path, length: int = 10) -> str:
-    """Short sha256 of a file (identifies the weights in ``model_id``)."""
+    """sha256 of a file, hex, cut to ``length`` (10 identifies the weights in ``model_id``)."""
     digest = hashlib.sha256()
     with path.open("rb") as handle:
         for block in iter(lambda: handle.read(1 << 20), b""):
@@ -100,7 +101,8 @@ def load_checkpoint(folder: Path) -> Checkpoint:
         raise CheckpointError(f"cannot read {folder / MODEL}: {exc}") from exc
     stats = NormStats.load(folder / STATS)
     step = int(meta.pop("step", 0))
-    return Checkpoint(config, stats, weights, step, meta, file_hash(folder / MODEL))
+    digest = file_hash(folder / MODEL, 64)
+    return Checkpoint(config, stats, weights, step, meta, digest[:10], digest)
 
 
 def save_training_state(folder: Path, optimizer: torch.optim.Optimizer, step: int) -> None:

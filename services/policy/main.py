@@ -23,7 +23,10 @@ log = logging.getLogger("bivla.policy")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--checkpoint", help="checkpoint folder (env BIVLA_POLICY_CHECKPOINT)")
     parser.add_argument("--device", choices=("auto", "cpu", "cuda"), help="default auto")
-    parser.add_argument("--threads", type=int, help="torch CPU threads (default 1)")
+    parser.add_argument("--threads", type=int, help="CPU threads (default 1)")
+    parser.add_argument("--runtime", choices=("auto", "openvino", "torch"),
+                        help="inference runtime (default auto: OpenVINO on CPU, torch on CUDA; "
+                        "env BIVLA_POLICY_RUNTIME)")  # fmt: skip
     parser.add_argument("--instance", help="replica id for bivla/alive/policy/<id>")
     add_bus_arguments(parser)
 
@@ -39,16 +42,20 @@ def serve(args: argparse.Namespace) -> int:
         device=args.device,
         threads=args.threads,
         instance=args.instance,
+        runtime=args.runtime,
     )
-    policy = Policy.load(settings.checkpoint, settings.torch_device(), settings.threads)
+    policy = Policy.load(
+        settings.checkpoint, settings.torch_device(), settings.threads, settings.runtime
+    )
     server = ChunkServer(policy)
     warm_ms = server.warm_up()
     log.info(
-        "policy %s (%s, encoder %s) on %s: %.1f ms per chunk after warm-up",
+        "policy %s (%s, encoder %s) on %s, runtime %s: %.1f ms per chunk after warm-up",
         policy.model_id,
         policy.config.variant,
         policy.encoder,
         policy.device,
+        policy.runtime.name,
         warm_ms,
     )
     with shutdown_on_signals() as stop, open_session(bus_settings_from(args)) as session:

@@ -33,6 +33,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     export.add_argument("target", type=Path, help="folder to write")
     export.add_argument("--float32", action="store_true", help="keep float32 weights")
     export.set_defaults(func=_export)
+    compile_ = commands.add_parser(
+        "compile",
+        help="build (or check) the OpenVINO export of a checkpoint in the cache",
+        description="Convert CHECKPOINT's weights for the openvino runtime and check it gives "
+        "the torch model's chunks; policy serve, bivla run and bivla eval do this on first "
+        "load. The cache is $BIVLA_POLICY_CACHE, else ~/.cache/bivla/policy.",
+    )
+    compile_.add_argument("checkpoint", type=Path, help="checkpoint folder")
+    compile_.add_argument("--cache", type=Path, default=None, help="cache folder to use")
+    compile_.add_argument("--threads", type=int, default=1)
+    compile_.set_defaults(func=_compile)
 
 
 def _export(args: argparse.Namespace) -> int:
@@ -40,6 +51,21 @@ def _export(args: argparse.Namespace) -> int:
 
     weights = export_checkpoint(args.source, args.target, half=not args.float32)
     print(f"wrote {args.target} ({weights.stat().st_size / 1e6:.1f} MB of weights)")
+    return 0
+
+
+def _compile(args: argparse.Namespace) -> int:
+    import time
+
+    from services.policy.export import default_cache_root
+    from services.policy.inference import Policy
+
+    start = time.perf_counter()
+    policy = Policy.load(args.checkpoint, "cpu", args.threads, "openvino", args.cache)
+    folder = getattr(policy.runtime, "folder", None)
+    root = args.cache or default_cache_root()
+    print(f"{policy.model_id}: openvino export {folder or root} checked against torch "
+          f"({time.perf_counter() - start:.1f} s)")  # fmt: skip
     return 0
 
 

@@ -15,7 +15,10 @@ class PolicySettings(BaseSettings):
     Attributes:
         checkpoint: checkpoint folder (``config.json``, ``model.safetensors``, ``stats.json``).
         device: ``auto`` (CUDA when present, else CPU), ``cpu`` or ``cuda``.
-        threads: torch CPU threads (the robot needs a core of its own on small machines).
+        threads: CPU threads of the runtime (the robot needs a core of its own on small
+            machines).
+        runtime: ``auto`` (OpenVINO on CPU, torch on CUDA; torch with a warning when the
+            export fails), ``openvino`` (or fail) or ``torch`` (the reference).
         instance: replica id in ``bivla/alive/policy/<instance>`` (default: random).
     """
 
@@ -24,6 +27,7 @@ class PolicySettings(BaseSettings):
     checkpoint: Path
     device: Literal["auto", "cpu", "cuda"] = "auto"
     threads: int = Field(1, ge=1, le=64)
+    runtime: Literal["auto", "openvino", "torch"] = "auto"
     instance: str | None = None
 
     def torch_device(self) -> str:

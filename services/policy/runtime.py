@@ -1,0 +1,188 @@
+"""Inference runtimes: the same normalised forward pass on torch (the reference, and the GPU
+path) or on OpenVINO (the CPU default).
+
+``run(state (B, 15), images (B, N_cam, 3, H, W), text (B, D) | None) -> (B, k, 15)`` float32,
+normalised, z = 0. Choosing one (:func:`open_runtime`):
+
+* ``torch``: eager PyTorch on the checkpoint's device.
+* ``openvino``: the cached export of these weights (built on first use, see
+  :mod:`services.policy.export`), compiled for each batch size it meets (static shapes run
+  faster than dynamic ones), float32 throughout. On opening, it must give the torch model's
+  chunk within :data:`EQUIVALENCE_TOL` on a fixed random input, or it is refused.
+* ``auto`` (default): ``openvino`` on CPU, ``torch`` on CUDA; if the export cannot be built,
+  read or trusted, a warning names the file and the reason and torch is used.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from pathlib import Path
+from typing import Any, Final, Literal, Protocol
+
+import numpy as np
+import torch
+
+from services.policy.errors import PolicyConfigError
+from services.policy.export import (
+    GRAPH,
+    ExportError,
+    ExportKey,
+    ExportMismatch,
+    InferenceGraph,
+    build_export,
+    check_manifest,
+    default_cache_root,
+    example_inputs,
+    import_openvino,
+)
+from services.policy.modeling.act import BiVLAModel
+
+log = logging.getLogger(__name__)
+
+RuntimeName = Literal["auto", "openvino", "torch"]
+RUNTIMES: Final = ("auto", "openvino", "torch")
+EQUIVALENCE_TOL: Final = 1e-4
+"""Largest |difference| of a normalised chunk value between an export and torch."""
+
+
+class Runtime(Protocol):
+    name: str
+
+    def run(self, state: np.ndarray, images: np.ndarray, text: np.ndarray | None) -> np.ndarray: ...
+
+
+class TorchRuntime:
+    """Eager PyTorch: ``model`` in eval mode on ``device``."""
+
+    name = "torch"
+
+    def __init__(self, model: BiVLAModel, device: torch.device) -> None:
+        self.graph = InferenceGraph(model)
+        self.device = device
+
+    @torch.inference_mode()
+    def run(self, state: np.ndarray, images: np.ndarray, text: np.ndarray | None) -> np.ndarray:
+        tensors = [torch.from_numpy(a).to(self.device) for a in (state, images)]
+        text_t = None if text is None else torch.from_numpy(text).to(self.device)
+        return self.graph(*tensors, text_t).float().cpu().numpy()
+
+
+_COMPILED: dict[tuple[str, int, int, int], Any] = {}
+"""Compiled models of this process, by (graph file, its mtime, batch, threads), never freed.
+
+OpenVINO's CPU plugin gives the compiling thread a larger signal stack (the AMX state) and puts
+the previous one back when the compiled model is freed; freed out of order, a thread was left
+with a freed stack and the next Ctrl-C crashed the process (two policies loaded, then both
+dropped). A process compiles a handful of these, so they are kept until it exits."""
+_COMPILED_LOCK = threading.Lock()
+
+
+class OpenVinoRuntime:
+    """An OpenVINO export on the CPU, one compiled model per batch size (``threads`` each)."""
+
+    name = "openvino"
+
+    def __init__(self, folder: Path, threads: int = 1) -> None:
+        self._ov = import_openvino()
+        self.folder, self.threads = folder, max(1, threads)
+        self._graph = folder / GRAPH
+        try:
+            self._model = self._ov.Core().read_model(str(self._graph))
+            self._stamp = (folder / "model.bin").stat().st_mtime_ns
+        except Exception as exc:  # OpenVINO raises many types; each means a corrupt export
+            raise ExportError(f"cannot read export {self._graph}: {exc}") from exc
+        self._requests: dict[int, Any] = {}
+
+    def _request(self, batch: int) -> Any:
+        key = (str(self._graph), self._stamp, batch, self.threads)
+        with _COMPILED_LOCK:
+            if key not in _COMPILED:
+                model = self._model.clone()
+                model.reshape({p.get_any_name(): [batch, *list(p.get_partial_shape())[1:]]
+                               for p in model.inputs})  # fmt: skip
+                _COMPILED[key] = self._ov.Core().compile_model(model, "CPU", {
+                    "INFERENCE_NUM_THREADS": self.threads, "PERFORMANCE_HINT": "LATENCY",
+                    "INFERENCE_PRECISION_HINT": "f32",  # bf16 on AMX would differ by ~1e-2
+                })  # fmt: skip
+            if batch not in self._requests:  # one request per runtime: its own output buffer
+                self._requests[batch] = _COMPILED[key].create_infer_request()
+            return self._requests[batch]
+
+    def run(self, state: np.ndarray, images: np.ndarray, text: np.ndarray | None) -> np.ndarray:
+        inputs = [state, images] if text is None else [state, images, text]
+        request = self._request(len(state))
+        request.infer([np.ascontiguousarray(a, dtype=np.float32) for a in inputs])
+        return np.array(request.get_output_tensor(0).data, dtype=np.float32)
+
+
+def check_equivalence(runtime: Runtime, reference: Runtime, model: BiVLAModel) -> float:
+    """Max |difference| between two runtimes on a fixed random batch of 2.
+
+    Raises:
+        ExportMismatch: the difference exceeds :data:`EQUIVALENCE_TOL`.
+    """
+    inputs = [t.numpy() for t in example_inputs(model.config, batch=2, seed=1)]
+    text = inputs[2] if len(inputs) > 2 else None
+    diff = float(np.abs(runtime.run(*inputs[:2], text) - reference.run(*inputs[:2], text)).max())
+    if not diff <= EQUIVALENCE_TOL:
+        raise ExportMismatch(
+            f"{runtime.name} export differs from the torch model by {diff:.3g} "
+            f"(tolerance {EQUIVALENCE_TOL:g}): refused"
+        )
+    return diff
+
+
+def open_openvino(
+    model: BiVLAModel, key: ExportKey, threads: int, cache_root: Path | None = None
+) -> OpenVinoRuntime:
+    """The checked OpenVINO runtime of ``model``: its export from the cache, built (or rebuilt,
+    when the cached one is refused) as needed.
+
+    Raises:
+        ExportError: no export can be built, or the rebuilt one is refused too.
+    """
+    root = cache_root or default_cache_root()
+    folder = key.folder(root)
+    reference = TorchRuntime(model, torch.device("cpu"))
+    if folder.exists():
+        try:
+            check_manifest(folder, key)
+            runtime = OpenVinoRuntime(folder, threads)
+            check_equivalence(runtime, reference, model)
+            return runtime
+        except ExportError as exc:
+            log.warning("%s; rebuilding the export", exc)
+    log.info("exporting the policy for OpenVINO into %s (once per checkpoint)", folder)
+    runtime = OpenVinoRuntime(build_export(model, key, root), threads)
+    check_equivalence(runtime, reference, model)
+    return runtime
+
+
+def open_runtime(
+    name: str,
+    model: BiVLAModel,
+    key: ExportKey,
+    device: torch.device,
+    threads: int = 1,
+    cache_root: Path | None = None,
+) -> Runtime:
+    """The runtime ``name`` (see the module docstring) for ``model``.
+
+    Raises:
+        PolicyConfigError: an unknown name, or ``openvino`` on a CUDA device.
+        ExportError: ``openvino`` asked for by name and unavailable (``auto`` falls back).
+    """
+    if name not in RUNTIMES:
+        raise PolicyConfigError(f"runtime {name!r}: expected one of {', '.join(RUNTIMES)}")
+    if name == "torch" or (name == "auto" and device.type != "cpu"):
+        return TorchRuntime(model, device)
+    if device.type != "cpu":
+        raise PolicyConfigError(f"runtime 'openvino' runs on the CPU, not on {device}")
+    if name == "openvino":
+        return open_openvino(model, key, threads, cache_root)
+    try:
+        return open_openvino(model, key, threads, cache_root)
+    except ExportError as exc:
+        log.warning("OpenVINO runtime unavailable (%s): using torch", exc)
+        return TorchRuntime(model, device)

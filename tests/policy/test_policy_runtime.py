@@ -1,0 +1,185 @@
+"""Inference runtimes: the choice, the OpenVINO export's cache and checks, the fallback."""
+
+from __future__ import annotations
+
+import json
+import logging
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from policy_helpers import fake_embeddings, observation, tiny_config
+
+from services.policy.checkpoint import save_checkpoint
+from services.policy.errors import PolicyConfigError
+from services.policy.export import (
+    MANIFEST,
+    ExportError,
+    ExportKey,
+    ExportMismatch,
+    check_manifest,
+    config_digest,
+    default_cache_root,
+)
+from services.policy.inference import Policy
+from services.policy.modeling.act import BiVLAModel
+from services.policy.processing import NormStats
+from services.policy.runtime import EQUIVALENCE_TOL, OpenVinoRuntime, TorchRuntime, open_runtime
+
+STATS = NormStats(np.zeros(15), np.ones(15), np.linspace(-1, 1, 15), np.full(15, 0.5))
+
+
+def _checkpoint(folder: Path, seed: int = 0, **changes) -> Path:
+    torch.manual_seed(seed)
+    config = tiny_config(**changes)
+    model = BiVLAModel(config)
+    if config.use_language:  # FiLM starts at zero (the identity): make it matter
+        with torch.no_grad():
+            model.film.proj.weight.normal_(0, 0.1)
+    save_checkpoint(folder, model, config, STATS, step=0)
+    return folder
+
+
+def _observation():
+    return observation(fake_embeddings(["put ball upward"])["put ball upward"], "fake")
+
+
+pytestmark = pytest.mark.slow  # each OpenVINO conversion takes seconds
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Exports shared by the tests that leave them intact (same seed, same weights, same one)."""
+    return tmp_path_factory.mktemp("cache")
+
+
+@pytest.fixture()
+def own_cache(tmp_path: Path) -> Path:
+    """A cache of the test's own, for the tests that tamper with an export."""
+    return tmp_path / "cache"
+
+
+def test_openvino_gives_the_torch_chunk(tmp_path: Path, cache: Path) -> None:
+    folder = _checkpoint(tmp_path / "ckpt")
+    fast = Policy.load(folder, runtime="openvino", cache_root=cache)
+    eager = Policy.load(folder, runtime="torch")
+    assert isinstance(fast.runtime, OpenVinoRuntime) and isinstance(eager.runtime, TorchRuntime)
+    obs = _observation()
+    normalised = (fast.predict(obs).actions - eager.predict(obs).actions) / STATS.action_std
+    assert np.abs(normalised).max() < EQUIVALENCE_TOL
+    assert not np.allclose(fast.predict(obs).actions, 0.0)
+
+
+def test_a_batch_gives_each_observation_its_own_chunk(tmp_path: Path, cache: Path) -> None:
+    policy = Policy.load(_checkpoint(tmp_path / "ckpt"), runtime="openvino", cache_root=cache)
+    first, other = _observation(), _observation()
+    other = other.replace(follower=other.follower * 0.5)
+    alone = [policy.predict(first).actions, policy.predict(other).actions]
+    together = [c.actions for c in policy.predict_many([first, other])]
+    np.testing.assert_allclose(together[0], alone[0], atol=1e-6)
+    np.testing.assert_allclose(together[1], alone[1], atol=1e-6)
+    assert not np.allclose(together[0], together[1])
+
+
+def test_bi_act_exports_without_a_text_input(tmp_path: Path, cache: Path) -> None:
+    folder = _checkpoint(tmp_path / "ckpt", variant="bi-act", encoder=None, text_dim=0)
+    fast = Policy.load(folder, runtime="openvino", cache_root=cache)
+    eager = Policy.load(folder, runtime="torch")
+    obs = observation()
+    np.testing.assert_allclose(fast.predict(obs).actions, eager.predict(obs).actions, atol=1e-4)
+
+
+def test_the_export_is_cached_by_the_weights_hash(tmp_path: Path, own_cache: Path) -> None:
+    cache = own_cache
+    folder = _checkpoint(tmp_path / "ckpt")
+    first = Policy.load(folder, runtime="openvino", cache_root=cache)
+    manifest = json.loads((first.runtime.folder / MANIFEST).read_text())
+    assert manifest["weights_sha256"] == first.weights_sha256
+    assert first.runtime.folder.name.startswith(first.weights_sha256[:16])
+    stamp = (first.runtime.folder / "model.xml").stat().st_mtime_ns
+    second = Policy.load(folder, runtime="openvino", cache_root=cache)
+    assert second.runtime.folder == first.runtime.folder
+    assert (second.runtime.folder / "model.xml").stat().st_mtime_ns == stamp  # reused
+
+
+def test_an_export_of_other_weights_is_refused(tmp_path: Path, cache: Path) -> None:
+    policy = Policy.load(_checkpoint(tmp_path / "a"), runtime="openvino", cache_root=cache)
+    other = ExportKey("f" * 64, config_digest(policy.config))
+    with pytest.raises(ExportMismatch, match="weights_sha256"):
+        check_manifest(policy.runtime.folder, other)
+
+
+def test_a_forged_manifest_is_caught_by_the_equivalence_check(
+    tmp_path: Path, own_cache: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    cache = own_cache
+    """An export whose manifest claims B's weights but holds A's graph is rebuilt for B."""
+    a = Policy.load(_checkpoint(tmp_path / "a", seed=0), runtime="openvino", cache_root=cache)
+    b_folder = _checkpoint(tmp_path / "b", seed=1)
+    b = Policy.load(b_folder, runtime="torch")
+    key = ExportKey(b.weights_sha256, config_digest(b.config))
+    shutil.copytree(a.runtime.folder, key.folder(cache))
+    manifest = key.folder(cache) / MANIFEST
+    manifest.write_text(json.dumps({**json.loads(manifest.read_text()), **key.to_json()}))
+    with caplog.at_level(logging.WARNING):
+        fast = Policy.load(b_folder, runtime="openvino", cache_root=cache)
+    assert "differs from the torch model" in caplog.text and "rebuilding" in caplog.text
+    obs = _observation()
+    np.testing.assert_allclose(fast.predict(obs).actions, b.predict(obs).actions, atol=1e-4)
+
+
+def test_a_corrupt_export_is_named_and_rebuilt(
+    tmp_path: Path, own_cache: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    cache = own_cache
+    folder = _checkpoint(tmp_path / "ckpt")
+    first = Policy.load(folder, runtime="openvino", cache_root=cache)
+    graph = first.runtime.folder / "model.xml"
+    graph.write_text("<not a model")
+    with caplog.at_level(logging.WARNING):
+        again = Policy.load(folder, runtime="openvino", cache_root=cache)
+    assert str(graph) in caplog.text
+    assert isinstance(again.runtime, OpenVinoRuntime)
+    assert graph.read_text().startswith("<?xml")
+
+
+def test_auto_falls_back_to_torch_with_a_warning(
+    tmp_path: Path, own_cache: Path, caplog: pytest.LogCaptureFixture, monkeypatch
+) -> None:
+    cache = own_cache
+
+    def no_openvino():
+        raise ExportError("the openvino runtime needs the 'openvino' package")
+
+    monkeypatch.setattr("services.policy.export.import_openvino", no_openvino)
+    folder = _checkpoint(tmp_path / "ckpt")
+    with caplog.at_level(logging.WARNING):
+        policy = Policy.load(folder, cache_root=cache)
+    assert isinstance(policy.runtime, TorchRuntime)
+    assert "OpenVINO runtime unavailable" in caplog.text and "'openvino' package" in caplog.text
+    with pytest.raises(ExportError, match="'openvino' package"):
+        Policy.load(folder, runtime="openvino", cache_root=cache)
+
+
+def test_runtime_choice(tmp_path: Path, cache: Path) -> None:
+    folder = _checkpoint(tmp_path / "ckpt")
+    assert Policy.load(folder, cache_root=cache).runtime.name == "openvino"  # the CPU default
+    assert Policy.load(folder, runtime="torch").runtime.name == "torch"
+    with pytest.raises(PolicyConfigError, match="runtime 'tensorrt'"):
+        Policy.load(folder, runtime="tensorrt")
+    model = BiVLAModel(tiny_config())
+    key = ExportKey("0" * 64, config_digest(model.config))
+    cuda = torch.device("cuda")
+    assert open_runtime("auto", model, key, cuda, cache_root=cache).name == "torch"  # GPU path
+    with pytest.raises(PolicyConfigError, match="runs on the CPU"):
+        open_runtime("openvino", model, key, cuda, cache_root=cache)
+
+
+def test_the_cache_lies_outside_the_checkout(monkeypatch, tmp_path: Path) -> None:
+    monkeypatch.delenv("BIVLA_POLICY_CACHE", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert default_cache_root() == tmp_path / "bivla" / "policy"
+    monkeypatch.setenv("BIVLA_POLICY_CACHE", str(tmp_path / "mine"))
+    assert default_cache_root() == tmp_path / "mine"
