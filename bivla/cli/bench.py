@@ -11,6 +11,8 @@ import importlib
 BENCH_MODULES: tuple[str, ...] = (
     "bivla.deploy.memory",
     "services.controller.bench",
+    "services.evaluation.bench",
+    "services.evaluation.roundtrip",
     "services.gateway.bench",
     "services.language.bench",
     "services.policy.bench",

@@ -41,6 +41,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--videos", type=int, default=1, help="trials filmed per condition (mp4)")
     p.add_argument("--device", default="cpu", help="torch device of the policy")
+    p.add_argument("--runtime", choices=("auto", "openvino", "torch"), default="auto",
+                   help="inference runtime (auto: OpenVINO on CPU, torch on CUDA)")  # fmt: skip
+    p.add_argument("--batch", type=int, default=1, metavar="N",
+                   help="trials each worker runs side by side, their chunk queries answered "
+                   "in one forward pass (1: one at a time)")  # fmt: skip
     p.add_argument(
         "--out",
         type=Path,
@@ -94,6 +99,8 @@ def run(args: argparse.Namespace) -> int:
         time_limit=args.time_limit,
         videos=args.videos,
         device=args.device,
+        runtime=args.runtime,
+        batch=args.batch,
         json_path=None if to_stdout else args.json,
         method=args.method,
         executor=executor_overrides(args),

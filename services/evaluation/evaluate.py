@@ -28,6 +28,9 @@ from services.evaluation.trial import (
 )
 from services.evaluation.worker import Job, describe
 
+MAX_BATCH = 64
+"""Most trials one worker runs side by side (each has a simulator and renderer)."""
+
 
 @dataclass
 class EvalConfig:
@@ -41,7 +44,9 @@ class EvalConfig:
             condition to film. device: torch device. json_path: the report's path (default
             ``out/eval.json``). method: the table's method label (default: the model id).
         executor: the robot's chunk-executor settings to use (``requery_s``, ``ensemble``,
-            ``ensemble_m``; unset ones: ``BIVLA_ROBOT_*`` or the defaults). The values in
+            ``ensemble_m``; unset ones: ``BIVLA_ROBOT_*`` or the defaults). runtime: the
+            inference runtime (``auto``, ``openvino``, ``torch``). batch: trials each worker
+            runs side by side, answered in one forward pass (1: one at a time). The values in
             force are reported under ``settings.executor``.
     """
 
@@ -58,6 +63,8 @@ class EvalConfig:
     json_path: Path | None = None
     method: str | None = None
     executor: dict[str, Any] = field(default_factory=dict)
+    runtime: str = "auto"
+    batch: int = 1
 
 
 def plan_trials(config: EvalConfig) -> tuple[list[TrialSpec], dict[str, str]]:
@@ -65,12 +72,15 @@ def plan_trials(config: EvalConfig) -> tuple[list[TrialSpec], dict[str, str]]:
     instruction.
 
     Raises:
-        services.simulator.errors.UnknownTaskError: no such task. EvaluationError: trials < 1.
+        services.simulator.errors.UnknownTaskError: no such task. EvaluationError: trials or
+            batch < 1.
     """
     from services.simulator.tasks import make_task
 
     if config.trials < 1:
         raise EvaluationError(f"--trials must be >= 1, got {config.trials}")
+    if not 1 <= config.batch <= MAX_BATCH:
+        raise EvaluationError(f"--batch must be 1..{MAX_BATCH}, got {config.batch}")
     task = make_task(config.task)
     conditions = list(task.conditions)
     instructions = {c: task.instruction(c) for c in conditions}
@@ -144,7 +154,8 @@ def evaluate(config: EvalConfig, say: Callable[[str], None] | None = None) -> di
     settings = _settings(config)  # checks the executor settings before any worker starts
     config.out.mkdir(parents=True, exist_ok=True)
     job = Job(str(config.policy), config.task, [], config.time_limit, config.device,
-              executor=dict(config.executor))  # fmt: skip
+              executor=dict(config.executor), runtime=config.runtime,
+              batch=config.batch)  # fmt: skip
     begin, done = time.perf_counter(), [0]
 
     def on_result(result: TrialResult, worker: int) -> None:
@@ -186,6 +197,8 @@ def _settings(config: EvalConfig) -> dict[str, Any]:
         "time_limit_s": float(limit),
         "clock": "lockstep",
         "device": config.device,
+        "runtime": config.runtime,
+        "batch": config.batch,
         "videos_per_condition": config.videos,
         "executor": executor_report(robot),
     }

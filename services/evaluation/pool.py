@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Final
 
 from bivla.errors import BivlaError
-from services.evaluation.trial import TrialResult, TrialSpec
+from services.evaluation.trial import TrialResult, TrialSpec, deal
 from services.evaluation.worker import Job, run_job
 
 GRACE_S: Final = 5.0
@@ -64,12 +64,6 @@ class PoolResult:
 
 OnResult = Callable[[TrialResult, int], None]
 """Called with each finished trial and the number of the worker that ran it."""
-
-
-def deal(specs: Sequence[TrialSpec], workers: int) -> list[list[TrialSpec]]:
-    """Split ``specs`` round robin over at most ``workers`` non-empty lists."""
-    count = max(1, min(workers, len(specs)))
-    return [list(specs[i::count]) for i in range(count)]
 
 
 def run_trials(

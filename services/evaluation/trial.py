@@ -14,8 +14,9 @@ Times: sim seconds since the episode started unless said otherwise (``wall_s``: 
 from __future__ import annotations
 
 import dataclasses
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
@@ -66,6 +67,12 @@ class TrialSpec:
         return cls(
             str(data["condition"]), int(data["seed"]), str(data["instruction"]), data.get("video")
         )
+
+
+def deal(specs: Sequence[TrialSpec], count: int) -> list[list[TrialSpec]]:
+    """Split ``specs`` round robin over at most ``count`` non-empty lists."""
+    count = max(1, min(count, len(specs)))
+    return [list(specs[i::count]) for i in range(count)]
 
 
 @dataclass
@@ -222,6 +229,7 @@ class LocalPolicyLink:
 
 _ENCODERS: dict[str, Any] = {}
 """Text encoders loaded in this process, by name (loading one takes seconds)."""
+_ENCODERS_LOCK = threading.Lock()
 
 
 def embed(encoder: str, text: str) -> np.ndarray:
@@ -231,11 +239,12 @@ def embed(encoder: str, text: str) -> np.ndarray:
         services.language.errors.MissingWeightsError / UnknownEncoderError: no such encoder
             or no weights for it on this machine.
     """
-    if encoder not in _ENCODERS:
-        from services.language.encoders import create_encoder
+    with _ENCODERS_LOCK:  # trial slots share them (services.evaluation.batch)
+        if encoder not in _ENCODERS:
+            from services.language.encoders import create_encoder
 
-        _ENCODERS[encoder] = create_encoder(encoder)
-    return np.asarray(_ENCODERS[encoder].encode([text])[0], dtype=np.float32)
+            _ENCODERS[encoder] = create_encoder(encoder)
+        return np.asarray(_ENCODERS[encoder].encode([text])[0], dtype=np.float32)
 
 
 EXECUTOR_FIELDS: Final = ("requery_s", "ensemble", "ensemble_m", "latency_factor")
@@ -275,9 +284,10 @@ class TrialRunner:
     Args:
         policy: checkpoint folder, or a loaded policy (anything with ``predict(observation)
             -> ActionChunk`` and ``encoder``, e.g. the replay policy). task: task name.
-        time_limit: sim seconds per trial (``None``: the task's own). device, threads: torch
-            device and CPU threads (when loading a checkpoint). executor: chunk-executor
-            settings for the robot (:class:`RobotSettings` field names, e.g. ``requery_s``).
+        time_limit: sim seconds per trial (``None``: the task's own). device, threads,
+            runtime: torch device, CPU threads and inference runtime (when loading a
+            checkpoint). executor: chunk-executor settings for the robot
+            (:class:`RobotSettings` field names, e.g. ``requery_s``).
     """
 
     def __init__(
@@ -288,6 +298,7 @@ class TrialRunner:
         device: str = "cpu",
         threads: int = 1,
         executor: dict[str, Any] | None = None,
+        runtime: str = "auto",
     ) -> None:
         from services.controller.robot import Robot
         from services.policy.inference import Policy
@@ -296,7 +307,7 @@ class TrialRunner:
         self.task = make_task(task)
         self.time_limit = time_limit
         loaded = isinstance(policy, str | Path)
-        self.policy = Policy.load(policy, device, threads) if loaded else policy
+        self.policy = Policy.load(policy, device, threads, runtime) if loaded else policy
         self.link = LocalPolicyLink(self.policy)
         self.recorder = TrialRecorder()
         first = self.task.conditions[0]
@@ -320,7 +331,7 @@ class TrialRunner:
             EvaluationError: the robot refused the reset or the start.
         """
         begin, errors = time.perf_counter(), self.link.errors
-        self._reset(spec)  # a lockstep robot settles a fixed number of ticks on reset
+        self.reset(spec)  # a lockstep robot settles a fixed number of ticks on reset
         self.recorder.begin(keep_frames=spec.video is not None)
         episode = self._command(ControlAction.START, ControlRequest(mode=RobotMode.AUTONOMOUS))
         self._tick_to_end()
@@ -345,7 +356,8 @@ class TrialRunner:
             joints=self.recorder.trajectory,
         )  # fmt: skip
 
-    def _reset(self, spec: TrialSpec) -> None:
+    def reset(self, spec: TrialSpec) -> None:
+        """Set up the scene of ``spec`` (settled) and give the robot its instruction."""
         request = ControlRequest(
             task=self.task.name,
             condition=spec.condition,

@@ -30,7 +30,10 @@ class Job:
 
     Attributes:
         time_limit: sim seconds per trial (``None``: the task's own). device: torch device.
-        threads: torch CPU threads. worker: this worker's number (for messages).
+        threads: CPU threads of the runtime. worker: this worker's number (for messages).
+        runtime: inference runtime (``auto``, ``openvino``, ``torch``). batch: trials run
+            side by side, their chunk queries answered in one forward pass
+            (:mod:`services.evaluation.batch`; 1: one trial at a time).
         executor: chunk-executor settings given to the robot (``requery_s``, ``ensemble``,
             ``ensemble_m``, ...: :class:`~services.controller.robot_settings.RobotSettings`
             field names); the rest come from ``BIVLA_ROBOT_*`` or the defaults.
@@ -44,6 +47,8 @@ class Job:
     threads: int = 1
     worker: int = 0
     executor: dict[str, Any] = field(default_factory=dict)
+    runtime: str = "auto"
+    batch: int = 1
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -54,6 +59,8 @@ class Job:
             "threads": self.threads,
             "worker": self.worker,
             "executor": dict(self.executor),
+            "runtime": self.runtime,
+            "batch": self.batch,
             "trials": [t.to_json() for t in self.trials],
         }
 
@@ -68,6 +75,8 @@ class Job:
             int(data.get("threads", 1)),
             int(data.get("worker", 0)),
             dict(data.get("executor", {})),
+            str(data.get("runtime", "auto")),
+            int(data.get("batch", 1)),
         )
 
 
@@ -82,14 +91,30 @@ def describe(result: TrialResult) -> str:
 
 def run_job(job: Job, emit: Callable[[TrialResult], None]) -> None:
     """Run every trial of ``job`` in this process, calling ``emit`` after each."""
+    if job.batch > 1 and len(job.trials) > 1:
+        run_batched(job, emit)
+        return
     runner = TrialRunner(
-        job.policy, job.task, job.time_limit, job.device, job.threads, job.executor
+        job.policy, job.task, job.time_limit, job.device, job.threads, job.executor, job.runtime
     )
     try:
         for spec in job.trials:
             emit(runner.run(spec))
     finally:
         runner.close()
+
+
+def run_batched(job: Job, emit: Callable[[TrialResult], None]) -> None:
+    """``job``'s trials ``job.batch`` at a time side by side, one policy for all of them."""
+    from services.evaluation.batch import run_side_by_side
+    from services.policy.inference import Policy
+
+    policy = Policy.load(job.policy, job.device, job.threads, job.runtime)
+
+    def make_runner(slot_policy: Any) -> TrialRunner:
+        return TrialRunner(slot_policy, job.task, job.time_limit, executor=job.executor)
+
+    run_side_by_side(policy, job.trials, job.batch, make_runner, emit)
 
 
 def _interrupt(signum: int, frame: FrameType | None) -> None:
