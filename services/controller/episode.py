@@ -14,6 +14,7 @@ from typing import Final
 import numpy as np
 
 from bivla.messages import ActionChunk, Observation, Outcome, Phase
+from services.controller.errors import ChunkRefused
 from services.controller.executor import ChunkExecutor
 from services.controller.modes import Mode
 from services.controller.operator import ScriptedOperator
@@ -56,6 +57,9 @@ class Progress:
     phases: list[tuple[Phase, float]] = field(default_factory=list)
     outcome: Outcome | None = None
     watchdog: str | None = None
+    """Why the follower holds (a watchdog event), when newly known."""
+    new_hold: bool = False
+    """``watchdog`` starts a hold (else: a new cause of the same hold)."""
 
 
 class Episode:
@@ -142,7 +146,10 @@ ObservationBuilder = Callable[[float, int], Observation]
 
 class AutonomousEpisode(Episode):
     """The chunk executor stands in for the leader; the follower holds until the first chunk
-    and whenever the executor is stale (the watchdog)."""
+    and whenever the executor is stale or the policy gave no usable chunk (the watchdog).
+
+    Each hold with a cause is reported once (``Progress.watchdog``), and again whenever the
+    policy link brings a different error while it lasts."""
 
     def __init__(
         self,
@@ -160,11 +167,17 @@ class AutonomousEpisode(Episode):
         self.retry_s = retry_s
         self.requests = 0
         self.failures = 0
-        self._failed = False
+        self.refused = 0
+        self._failure: str | None = None
+        """Why the last request gave no usable chunk (until one does)."""
         self._retry_at = 0.0
         self.watchdog_holds = 0
+        self.hold_cause = ""
+        """Why the follower held last (empty: it never did)."""
+        self._reported: str | None = None
+        """The cause of the present hold last reported (``None``: none yet, or following)."""
+        self._report_due = False
         self.round_trips_ms: list[float] = []
-        self._stale_reported = False
         executor.reset()
 
     def stats(self) -> dict[str, float | int | str]:
@@ -191,42 +204,71 @@ class AutonomousEpisode(Episode):
         self.requests += 1
         return self.build(now, self.requests)
 
-    def receive(self, chunk: ActionChunk | None, round_trip_ms: float | None = None) -> None:
-        """A chunk arrived (``None``: the request failed; try again) ``round_trip_ms`` after
-        its request was sent."""
-        if chunk is not None and round_trip_ms is not None:
-            self.round_trips_ms.append(round_trip_ms)
+    def receive(
+        self,
+        chunk: ActionChunk | None,
+        round_trip_ms: float | None = None,
+        error: str | None = None,
+    ) -> None:
+        """A chunk arrived ``round_trip_ms`` after its request was sent, or (``None``) the
+        request failed with ``error``. A failed request or a chunk the executor refuses
+        holds the follower at once, with that cause; the next request goes a little later."""
         if chunk is None:
-            # No chunk means no policy to follow: hold at once, retry a little later.
-            self.executor.request_failed()
-            self.failures += 1
-            self._failed = True
-            self._retry_at = self.now() + self.retry_s
+            self._fail(f"the policy request failed: {error or 'no reason given'}")
             return
-        self._failed = False
-        self.executor.add_chunk(chunk.time, chunk.dt, chunk.actions, now=self.now())
+        try:
+            self.executor.add_chunk(chunk.time, chunk.dt, chunk.actions, now=self.now())
+        except ChunkRefused as exc:
+            self.refused += 1
+            self._fail(f"refused the policy's chunk: {exc}")
+            return
+        if round_trip_ms is not None:
+            self.round_trips_ms.append(round_trip_ms)
+        self._failure = None
+
+    def _fail(self, cause: str) -> None:
+        self.executor.request_failed()
+        self.failures += 1
+        self._report_due = self._report_due or cause != self._reported
+        self._failure = cause
+        self._retry_at = self.now() + self.retry_s
 
     def before_tick(self, progress: Progress) -> None:
         now, controller = self.now(), self.scene.controller
         reference = self.executor.reference(now)
-        starved = self.executor.chunks_received == 0 and now > self.stale_timeout_s
-        stale = starved or self._failed or self.executor.is_stale(now)
-        if reference is None or stale:
-            if controller.mode is Mode.AUTONOMOUS:
-                controller.set_mode(Mode.HOLD)
-            if stale and not self._stale_reported:
-                self._stale_reported = True
-                self.watchdog_holds += 1
-                if self._failed:
-                    why = "the policy request failed"
-                elif starved:
-                    why = f"no action chunk within {self.stale_timeout_s:g} s of the start"
-                else:
-                    why = self.executor.stale_reason(now)
-                progress.watchdog = f"{why} (t={now:.3f} s): holding the follower"
+        cause = self._hold_cause(now)
+        if reference is None or cause is not None:
+            self._hold(now, cause, progress)
             return
-        self._stale_reported = False
+        self._reported = None
         if controller.mode is Mode.HOLD:
             controller.set_mode(Mode.AUTONOMOUS)  # first chunk, or fresh chunks again
         if controller.mode is Mode.AUTONOMOUS:
             controller.set_leader_reference(reference[0], reference[1], reference[2])
+
+    def _hold_cause(self, now: float) -> str | None:
+        """Why the follower must hold at ``now``; ``None``: it may follow the chunks (or
+        wait, within the stale timeout, for the first one)."""
+        if self._failure is not None:
+            return self._failure
+        if self.executor.chunks_received == 0:
+            if now > self.stale_timeout_s:
+                return f"no action chunk within {self.stale_timeout_s:g} s of the start"
+            return None
+        if self.executor.is_stale(now):
+            return self.executor.stale_reason(now)
+        return None
+
+    def _hold(self, now: float, cause: str | None, progress: Progress) -> None:
+        """Hold the follower; report ``cause`` when this hold has not yet, or a new error of
+        the policy link came."""
+        controller = self.scene.controller
+        if controller.mode is Mode.AUTONOMOUS:
+            controller.set_mode(Mode.HOLD)
+        if cause is None or (self._reported is not None and not self._report_due):
+            return
+        if self._reported is None:
+            self.watchdog_holds += 1
+            progress.new_hold = True
+        self._reported, self._report_due, self.hold_cause = cause, False, cause
+        progress.watchdog = f"{cause} (t={now:.3f} s): holding the follower"

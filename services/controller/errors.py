@@ -15,3 +15,8 @@ class ModeTransitionError(ControllerError):
 
 class LoopError(ControllerError):
     """The control loop cannot run (bad clock mode, plant mismatch, ...)."""
+
+
+class ChunkRefused(ControllerError):
+    """An action chunk from the policy that the executor cannot use (its ``dt``, shape, size
+    or values); the message says which. The robot holds the follower and asks again."""

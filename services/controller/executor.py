@@ -20,11 +20,13 @@ from __future__ import annotations
 import collections
 import math
 from dataclasses import dataclass
+from typing import Final
 
 import numpy as np
 
 from bivla.errors import ConfigError
 from bivla.joints import N_JOINTS, STATE_DIM
+from services.controller.errors import ChunkRefused
 
 
 @dataclass(frozen=True)
@@ -41,6 +43,10 @@ class ExecutorConfig:
         latency_factor: also ask when fewer than this many times the slowest of the last
             :data:`LATENCY_WINDOW` round trips (request -> chunk, sim s) of targets are left
             (capped at the chunk's length). 0 turns it off.
+        control_period_s: the robot's control period, s; a chunk's ``dt`` must be a whole
+            number of them.
+        max_rows: most rows a chunk may hold (a longer one is refused: it would cost memory
+            and time to store, for targets far beyond the next re-query).
 
     The defaults (a new chunk every 0.1 s of a 0.5 s chunk, merged by ensembling) were chosen
     by ``bivla eval``: services/controller/README.md, *Tuning the executor*.
@@ -51,11 +57,15 @@ class ExecutorConfig:
     ensemble: bool = True
     ensemble_m: float = 0.01
     latency_factor: float = 1.5
+    control_period_s: float = 0.001
+    max_rows: int = 1000
 
     def validate(self) -> ExecutorConfig:
-        for name in ("requery_s", "stale_timeout_s"):
+        for name in ("requery_s", "stale_timeout_s", "control_period_s"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"executor {name}={getattr(self, name)!r}: must be > 0 s")
+        if self.max_rows < 1:
+            raise ConfigError(f"executor max_rows={self.max_rows!r}: must be >= 1")
         for name in ("ensemble_m", "latency_factor"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"executor {name}={getattr(self, name)!r}: must be >= 0")
@@ -67,6 +77,8 @@ LATENCY_WINDOW = 10
 MAX_REQUERY_FRACTION = 0.8
 """``requery_s`` is capped at this share of the last chunk's length: 0.5 s chunks can be
 re-asked every 0.1 s (what temporal ensembling needs), never every tick."""
+MAX_DT: Final = 1.0
+"""Longest time between a chunk's rows, s: a slower "policy" is a broken one."""
 
 
 class ChunkExecutor:
@@ -102,16 +114,17 @@ class ChunkExecutor:
         self._in_flight = False
 
     def add_chunk(self, time: float, dt: float, actions: np.ndarray, now: float) -> None:
-        """Store a chunk answered for an observation at ``time`` (s); ``actions`` is ``(k, 15)``.
+        """Store a chunk answered for an observation at ``time`` (s); ``actions`` is ``(k, 15)``
+        with ``1 <= k <= max_rows``, one row every ``dt`` s.
 
         Rows whose slot already lies in the past of ``now`` are kept for interpolation only.
+
+        Raises:
+            ChunkRefused: the chunk cannot be used (see :meth:`check_chunk`); nothing changed.
         """
-        if actions.ndim != 2 or actions.shape[1] != STATE_DIM or not np.isfinite(actions).all():
-            raise ValueError(f"chunk must be finite (k, {STATE_DIM}), got {actions.shape}")
+        self.check_chunk(time, dt, actions)
         if self._dt is None:
             self._dt = dt
-        elif not math.isclose(dt, self._dt, rel_tol=1e-6):
-            raise ValueError(f"chunk dt {dt} differs from the episode's {self._dt}")
         first = round(time / dt) + 1
         if not self.config.ensemble:
             self._slots = {n: v for n, v in self._slots.items() if n < first}
@@ -125,6 +138,37 @@ class ChunkExecutor:
         self._in_flight = False
         self._chunk_s = len(actions) * dt
         self.chunks_received += 1
+
+    def check_chunk(self, time: float, dt: float, actions: np.ndarray) -> None:
+        """Raise :class:`ChunkRefused` unless a chunk can be used: ``dt`` positive, at most
+        :data:`MAX_DT`, a whole number of control periods and the episode's ``dt`` once one
+        was accepted; ``time`` finite; ``actions`` a finite ``(k, 15)`` array, ``1 <= k <=
+        max_rows``."""
+        self._check_dt(dt)
+        if not math.isfinite(time) or not math.isfinite(time / dt):
+            raise ChunkRefused(f"chunk time {time!r} s is not a finite number of rows of {dt:g} s")
+        shape = getattr(actions, "shape", None)
+        if not isinstance(actions, np.ndarray) or actions.ndim != 2 or shape[1] != STATE_DIM:
+            raise ChunkRefused(f"chunk actions of shape {shape}: expected (k, {STATE_DIM})")
+        if not 1 <= len(actions) <= self.config.max_rows:
+            raise ChunkRefused(
+                f"chunk of {len(actions)} rows: 1 to {self.config.max_rows} are accepted"
+                " (the robot's max_chunk_rows)"
+            )
+        if not np.isfinite(actions).all():
+            raise ChunkRefused("chunk actions hold NaN or infinite values")
+
+    def _check_dt(self, dt: float) -> None:
+        if not (math.isfinite(dt) and 0 < dt <= MAX_DT):
+            raise ChunkRefused(f"chunk dt {dt!r} s: must be finite, > 0 and <= {MAX_DT:g} s")
+        period = self.config.control_period_s
+        periods = dt / period
+        if round(periods) < 1 or abs(periods - round(periods)) > 1e-6 * periods:
+            raise ChunkRefused(
+                f"chunk dt {dt:g} s is not a whole number of {period * 1e3:g} ms control periods"
+            )
+        if self._dt is not None and not math.isclose(dt, self._dt, rel_tol=1e-6):
+            raise ChunkRefused(f"chunk dt {dt:g} s differs from the episode's {self._dt:g} s")
 
     def _drop_old(self, now: float) -> None:
         if self._dt is not None:

@@ -254,7 +254,7 @@ class Robot(RobotCommands):
         for phase, _ in progress.phases:
             self._event(EventKind.PHASE, phase=phase)
         if progress.watchdog:
-            self.watchdog_holds += 1
+            self.watchdog_holds += progress.new_hold
             self._event(EventKind.WATCHDOG, reason=progress.watchdog)
         controller = self.scene.controller
         if controller.mode is Mode.FAULT and self.episode is not None:
@@ -312,7 +312,7 @@ class Robot(RobotCommands):
             log.warning("policy request failed: %s", error)
         else:
             self.policy_model = chunk.model_id
-        episode.receive(chunk, round_trip_ms)
+        episode.receive(chunk, round_trip_ms, error)
 
     def build_observation(self, now: float, seq: int) -> Observation:
         """The policy's view now: follower state, latest frames, instruction embedding."""

@@ -30,6 +30,8 @@ class RobotSettings(BaseSettings):
         camera_period_s: camera period in sim time, s (0.01 = 100 Hz).
         requery_s, stale_timeout_s, ensemble, ensemble_m, latency_factor: the chunk executor (see
             :class:`~services.controller.executor.ExecutorConfig`).
+        max_chunk_rows: most rows an action chunk may hold; a longer one is refused (the
+            follower holds, a watchdog event says why).
         policy_timeout_s: wall time a lockstep episode waits for a chunk before the watchdog
             holds the follower, s.
         language_timeout_s: wall time to wait for an embedding from the language service, s.
@@ -61,6 +63,7 @@ class RobotSettings(BaseSettings):
     ensemble: bool = True
     ensemble_m: float = Field(0.01, ge=0)
     latency_factor: float = Field(1.5, ge=0)
+    max_chunk_rows: int = Field(1000, ge=1, le=100_000)
     policy_timeout_s: float = Field(2.0, gt=0)
     language_timeout_s: float = Field(2.0, gt=0)
     spin_ms: float = Field(1.0, ge=0, le=1.0)
@@ -91,4 +94,5 @@ class RobotSettings(BaseSettings):
             ensemble=self.ensemble,
             ensemble_m=self.ensemble_m,
             latency_factor=self.latency_factor,
+            max_rows=self.max_chunk_rows,
         )

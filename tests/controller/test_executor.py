@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from bivla.errors import ConfigError
+from services.controller.errors import ChunkRefused
 from services.controller.executor import ChunkExecutor, ExecutorConfig
 
 DT = 0.01
@@ -89,11 +90,70 @@ def test_stale_when_no_chunk_arrives_in_time() -> None:
 
 def test_bad_chunks_are_refused() -> None:
     executor = ChunkExecutor()
-    with pytest.raises(ValueError, match="finite"):
+    with pytest.raises(ChunkRefused, match="NaN or infinite"):
         executor.add_chunk(0.0, DT, np.full((5, 15), np.nan), now=0.0)
     executor.add_chunk(0.0, DT, ramp(0.0, 5), now=0.0)
-    with pytest.raises(ValueError, match="dt"):
+    with pytest.raises(ChunkRefused, match="dt"):
         executor.add_chunk(0.0, 0.02, ramp(0.0, 5), now=0.0)
+
+
+@pytest.mark.parametrize(
+    ("dt", "why"),
+    [
+        (0.0, "must be finite, > 0"),
+        (-0.01, "must be finite, > 0"),
+        (float("nan"), "must be finite, > 0"),
+        (float("inf"), "must be finite, > 0"),
+        (1e300, "<= 1 s"),
+        (0.0015, "not a whole number of 1 ms control periods"),
+        (0.0005, "not a whole number of 1 ms control periods"),
+    ],
+)
+def test_a_dt_off_the_control_grid_is_refused(dt: float, why: str) -> None:
+    executor = ChunkExecutor()
+    with pytest.raises(ChunkRefused, match=why):
+        executor.add_chunk(0.0, dt, ramp(0.0, 5), now=0.0)
+    assert executor.chunks_received == 0 and executor.reference(0.0) is None
+
+
+def test_any_whole_number_of_periods_is_a_dt_then_the_episode_keeps_it() -> None:
+    executor = ChunkExecutor()
+    executor.add_chunk(0.0, 0.02, np.zeros((5, 15)), now=0.0)  # a 50 Hz policy
+    with pytest.raises(ChunkRefused, match=r"differs from the episode's 0\.02 s"):
+        executor.add_chunk(0.1, DT, np.ones((50, 15)), now=0.1)
+    np.testing.assert_array_equal(executor.reference(0.05), np.zeros((3, 5)))  # unchanged
+    assert executor.chunks_received == 1
+
+
+@pytest.mark.parametrize(
+    ("actions", "why"),
+    [
+        (np.zeros((5, 14)), r"shape \(5, 14\): expected \(k, 15\)"),
+        (np.zeros(15), r"shape \(15,\)"),
+        (np.zeros((0, 15)), "0 rows: 1 to 1000"),
+        (np.zeros((1001, 15)), "1001 rows: 1 to 1000"),
+        (np.full((5, 15), np.inf), "NaN or infinite"),
+        ([[0.0] * 15], "shape None"),
+    ],
+)
+def test_a_chunk_of_the_wrong_shape_size_or_values_is_refused(actions, why: str) -> None:
+    executor = ChunkExecutor()
+    with pytest.raises(ChunkRefused, match=why):
+        executor.add_chunk(0.0, DT, actions, now=0.0)
+    assert executor.chunks_received == 0
+
+
+def test_the_row_bound_is_a_setting() -> None:
+    executor = ChunkExecutor(ExecutorConfig(max_rows=20))
+    executor.add_chunk(0.0, DT, ramp(0.0, 20), now=0.0)
+    with pytest.raises(ChunkRefused, match="21 rows: 1 to 20"):
+        executor.add_chunk(0.0, DT, ramp(0.0, 21), now=0.0)
+
+
+def test_a_time_too_large_for_the_slot_grid_is_refused() -> None:
+    executor = ChunkExecutor()
+    with pytest.raises(ChunkRefused, match="time"):
+        executor.add_chunk(1.7e308, DT, ramp(0.0, 5), now=0.0)
 
 
 def test_reset_forgets_everything() -> None:
@@ -116,6 +176,10 @@ def test_the_defaults_ask_every_tenth_of_a_second_and_merge_chunks() -> None:
 def test_config_is_validated() -> None:
     with pytest.raises(ConfigError, match="requery_s"):
         ExecutorConfig(requery_s=0).validate()
+    with pytest.raises(ConfigError, match="max_rows"):
+        ExecutorConfig(max_rows=0).validate()
+    with pytest.raises(ConfigError, match="control_period_s"):
+        ExecutorConfig(control_period_s=0).validate()
 
 
 def test_short_chunks_are_requested_at_most_80_percent_early_not_every_tick() -> None:

@@ -1,4 +1,6 @@
-"""The robot's policy replies in realtime: a late reply to an earlier episode is dropped."""
+"""The robot's policy replies: a late reply to an earlier episode is dropped, and a chunk the
+executor cannot use holds the follower with a watchdog event that says why (never an error on
+the loop thread)."""
 
 from __future__ import annotations
 
@@ -6,12 +8,15 @@ import time
 
 import numpy as np
 
-from bivla.messages import ActionChunk, ControlAction, ControlRequest, RobotMode
+from bivla.messages import ActionChunk, ControlAction, ControlRequest, EventKind, RobotMode
 from services.controller.robot import Robot
 from services.controller.robot_settings import RobotSettings
 
 
 class Outputs:
+    def __init__(self) -> None:
+        self.events: list = []
+
     def joints(self, sample) -> None:
         pass
 
@@ -19,7 +24,10 @@ class Outputs:
         pass
 
     def event(self, event) -> None:
-        pass
+        self.events.append(event)
+
+    def watchdog(self) -> list[str]:
+        return [e.reason for e in self.events if e.kind is EventKind.WATCHDOG]
 
 
 class HeldLink:
@@ -43,10 +51,18 @@ def tick_until(robot: Robot, condition, seconds: float = 10.0) -> None:
         time.sleep(0.0005)  # the in-process render thread draws the first frames
 
 
-def chunk_for(observation) -> ActionChunk:
-    rows = np.tile(np.concatenate([observation.follower[0], np.zeros(10)]), (50, 1))
-    return ActionChunk(seq=observation.seq, time=observation.time, dt=0.01, actions=rows,
+def chunk_for(observation, dt: float = 0.01, rows: int = 50) -> ActionChunk:
+    actions = np.tile(np.concatenate([observation.follower[0], np.zeros(10)]), (rows, 1))
+    return ActionChunk(seq=observation.seq, time=observation.time, dt=dt, actions=actions,
                        model_id="held")  # fmt: skip
+
+
+def answer(robot: Robot, link: HeldLink, **chunk) -> None:
+    """Wait for the robot's next request, answer it with ``chunk_for(..., **chunk)``, tick."""
+    tick_until(robot, lambda: link.pending)
+    observation, done = link.pending.pop()
+    done(chunk_for(observation, **chunk), None)
+    robot.tick()
 
 
 def test_a_reply_to_the_previous_episode_does_not_drive_the_next() -> None:
@@ -70,5 +86,51 @@ def test_a_reply_to_the_previous_episode_does_not_drive_the_next() -> None:
         done(chunk_for(observation), None)
         robot.tick()
         assert second.executor.chunks_received == 1
+    finally:
+        robot.close()
+
+
+def test_a_chunk_the_executor_cannot_use_holds_the_follower_and_says_why() -> None:
+    link, outputs = HeldLink(), Outputs()
+    robot = Robot(RobotSettings(clock="realtime", max_chunk_rows=100), outputs, link)
+    controller = robot.scene.controller
+    try:
+        robot.execute(ControlAction.START, ControlRequest(mode=RobotMode.AUTONOMOUS))
+        answer(robot, link)
+        assert controller.mode is RobotMode.AUTONOMOUS
+        answer(robot, link, dt=0.02)  # differs from the episode's: refused, not raised
+        assert controller.mode is RobotMode.HOLD and robot.episode is not None
+        refused = "refused the policy's chunk: chunk dt 0.02 s differs from the episode's 0.01 s"
+        assert refused in outputs.watchdog()[-1]
+        answer(robot, link, rows=101)  # over max_chunk_rows: a new cause, a new event
+        assert "chunk of 101 rows: 1 to 100 are accepted" in outputs.watchdog()[-1]
+        assert robot.watchdog_holds == 1 and len(outputs.watchdog()) == 2
+        answer(robot, link)  # a good chunk again: the follower follows
+        assert controller.mode is RobotMode.AUTONOMOUS
+        assert robot.episode.refused == 2 and robot.episode.executor.chunks_received == 2
+    finally:
+        robot.close()
+
+
+class OffGridLink:
+    """Lockstep: answers every request with rows 12.5 ms apart (not on the 1 ms grid)."""
+
+    def submit(self, observation, done) -> None:
+        raise AssertionError("lockstep robots ask and wait")
+
+    def request(self, observation, timeout) -> ActionChunk:
+        return chunk_for(observation, dt=0.0125)
+
+
+def test_a_lockstep_robot_refuses_an_off_grid_dt_and_holds() -> None:
+    outputs = Outputs()
+    robot = Robot(RobotSettings(clock="lockstep"), outputs, OffGridLink())
+    try:
+        robot.execute(ControlAction.START, ControlRequest(mode=RobotMode.AUTONOMOUS))
+        for _ in range(20):
+            robot.tick()
+        assert robot.scene.controller.mode is RobotMode.HOLD and robot.episode is not None
+        (reason,) = outputs.watchdog()
+        assert "chunk dt 0.0125 s is not a whole number of 1 ms control periods" in reason
     finally:
         robot.close()
