@@ -89,6 +89,10 @@ class ChunkExecutor:
         self._dt: float | None = None
         self._slots: dict[int, list[np.ndarray]] = {}
         self._merged: dict[int, np.ndarray] = {}  # ensembled value per slot, until it changes
+        # The slots are contiguous, from _first to _last (None: no slot): the per-tick calls
+        # read these two, never every slot.
+        self._first: int | None = None
+        self._last: int | None = None
         self._last_arrival: float | None = None
         self._in_flight: bool = False
         self._chunk_s: float | None = None
@@ -125,12 +129,7 @@ class ChunkExecutor:
         self.check_chunk(time, dt, actions)
         if self._dt is None:
             self._dt = dt
-        first = round(time / dt) + 1
-        if not self.config.ensemble:
-            self._slots = {n: v for n, v in self._slots.items() if n < first}
-        for i, row in enumerate(actions):
-            self._slots.setdefault(first + i, []).append(row.reshape(3, N_JOINTS))
-            self._merged.pop(first + i, None)
+        self._store(round(time / dt) + 1, actions)
         self._drop_old(now)
         if self._in_flight and self._requested_at is not None:
             self._latencies.append(max(0.0, now - self._requested_at))
@@ -170,17 +169,43 @@ class ChunkExecutor:
         if self._dt is not None and not math.isclose(dt, self._dt, rel_tol=1e-6):
             raise ChunkRefused(f"chunk dt {dt:g} s differs from the episode's {self._dt:g} s")
 
+    def _store(self, first: int, actions: np.ndarray) -> None:
+        """Put ``actions`` (``(k, 15)``) into slots ``first .. first + k - 1``. Without
+        ensembling they replace the future of the older chunks; an older run of slots that
+        would leave a gap (or lie wholly after the new one) is dropped: slots stay contiguous."""
+        last = first + len(actions) - 1
+        if not self.config.ensemble:
+            self._keep(self._first, first - 1)
+        if self._last is not None and (first > self._last + 1 or last < self._first - 1):
+            self._keep(None, None)
+        for i, row in enumerate(actions):
+            self._slots.setdefault(first + i, []).append(row.reshape(3, N_JOINTS))
+            self._merged.pop(first + i, None)
+        self._first = first if self._first is None else min(self._first, first)
+        self._last = last if self._last is None else max(self._last, last)
+
+    def _keep(self, lo: int | None, hi: int | None) -> None:
+        """Keep only slots ``lo .. hi`` (``None``: none at all)."""
+        if lo is None or hi is None or lo > hi or self._first is None:
+            self._slots, self._merged, self._first, self._last = {}, {}, None, None
+            return
+        if (lo, hi) == (self._first, self._last):
+            return
+        self._slots = {n: v for n, v in self._slots.items() if lo <= n <= hi}
+        self._merged = {n: v for n, v in self._merged.items() if lo <= n <= hi}
+        self._first, self._last = max(lo, self._first), min(hi, self._last)
+        if self._first > self._last:
+            self._keep(None, None)
+
     def _drop_old(self, now: float) -> None:
-        if self._dt is not None:
-            keep_from = math.floor(now / self._dt) - 1
-            self._slots = {n: v for n, v in self._slots.items() if n >= keep_from}
-            self._merged = {n: v for n, v in self._merged.items() if n >= keep_from}
+        if self._dt is not None and self._first is not None:
+            self._keep(max(self._first, math.floor(now / self._dt) - 1), self._last)
 
     def remaining_s(self, now: float) -> float:
         """Seconds of future targets left after ``now``."""
-        if not self._slots or self._dt is None:
+        if self._last is None or self._dt is None:
             return 0.0
-        return max(0.0, max(self._slots) * self._dt - now)
+        return max(0.0, self._last * self._dt - now)
 
     def needs_request(self, now: float) -> bool:
         """True when a chunk should be requested now (none in flight, few targets left)."""
@@ -214,12 +239,11 @@ class ChunkExecutor:
     def reference(self, now: float) -> np.ndarray | None:
         """The leader reference ``(3, 5)`` at ``now`` (linear between 100 Hz slots), or ``None``
         before the first chunk."""
-        if not self._slots or self._dt is None:
+        if self._first is None or self._last is None or self._dt is None:
             return None
-        # Slots are contiguous: every chunk fills a run of slots that starts right after the
-        # observation and overlaps or follows the previous one.
+        # Slots are contiguous (see _store): every slot between the first and the last holds.
         position = now / self._dt
-        first, last = min(self._slots), max(self._slots)
+        first, last = self._first, self._last
         lo = min(max(math.floor(position), first), last)
         hi = min(lo + 1, last)
         a, b = self._value(lo), self._value(hi)

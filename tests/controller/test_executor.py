@@ -222,3 +222,63 @@ def test_the_stale_reason_says_which_way_the_chunks_were_late() -> None:
     executor.add_chunk(0.0, DT, ramp(0.0, 50), now=0.0)
     assert executor.is_stale(0.6) and "ran out" in executor.stale_reason(0.6)
     assert "within 1 s" in executor.stale_reason(1.2)
+
+
+class ScanCountingSlots(dict):
+    """A slot table that counts every walk over its slots (iteration, keys, values, items)."""
+
+    def __init__(self, *args) -> None:
+        super().__init__(*args)
+        self.scans = 0
+
+    def __iter__(self):
+        self.scans += 1
+        return super().__iter__()
+
+    def keys(self):
+        self.scans += 1
+        return super().keys()
+
+    def values(self):
+        self.scans += 1
+        return super().values()
+
+    def items(self):
+        self.scans += 1
+        return super().items()
+
+
+def test_the_per_tick_calls_never_walk_the_slots() -> None:
+    """A tick's cost does not grow with the chunk: reference, remaining_s, needs_request and
+    is_stale read the first and last slot, not every one (a 200,000-row chunk once slowed the
+    loop to 140 ticks a second)."""
+    executor = ChunkExecutor(ExecutorConfig(stale_timeout_s=20.0))
+    executor.add_chunk(0.0, DT, ramp(0.0, 1000), now=0.0)
+    slots = executor._slots = ScanCountingSlots(executor._slots)
+    for tick in range(0, 10_000, 7):
+        now = tick * 0.001
+        np.testing.assert_allclose(executor.reference(now), max(now, DT), atol=1e-9)
+        assert executor.remaining_s(now) == pytest.approx(10.0 - now)
+        executor.needs_request(now)
+        assert not executor.is_stale(now)
+    assert slots.scans == 0
+
+
+def test_a_late_chunk_that_leaves_a_gap_replaces_the_old_slots() -> None:
+    """Realtime, a slow reply: the targets ran out at 0.59 s and the next chunk answers an
+    observation at 0.6 s. The slot between them was never filled; the reference once looked it
+    up (KeyError on the loop thread). The new chunk's first target holds until its first row."""
+    executor = ChunkExecutor()
+    executor.add_chunk(0.09, DT, ramp(0.09, 50), now=0.09)
+    executor.add_chunk(0.6, DT, ramp(0.6, 50), now=0.6)
+    np.testing.assert_allclose(executor.reference(0.6005), 0.61)
+    np.testing.assert_allclose(executor.reference(0.655), 0.655, atol=1e-12)
+    assert executor.remaining_s(0.6) == pytest.approx(0.5)
+
+
+def test_a_chunk_for_an_earlier_time_than_the_stored_ones_replaces_them() -> None:
+    executor = ChunkExecutor()
+    executor.add_chunk(1.0, DT, ramp(1.0, 10), now=0.0)
+    executor.add_chunk(0.0, DT, ramp(0.0, 10), now=0.0)  # slots 1..10, the others 101..110
+    np.testing.assert_allclose(executor.reference(0.5), 0.10)
+    assert executor.remaining_s(0.0) == pytest.approx(0.1)
