@@ -48,7 +48,8 @@ class EpisodeResult:
         detail: the episode-ended event's facts (autonomous: ``chunks``, ``chunk_rtt_median_ms``,
             ``chunk_rtt_p99_ms``, ``watchdog_holds``, ``failed_requests``).
         reason: why it ended, as the robot said (a fault's cause, ``stopped by request``, ...;
-            empty for the judge's outcomes).
+            empty for the judge's outcomes, except a timeout after watchdog holds: then why
+            the follower held).
     """
 
     episode: str

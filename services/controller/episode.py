@@ -56,6 +56,8 @@ class Progress:
 
     phases: list[tuple[Phase, float]] = field(default_factory=list)
     outcome: Outcome | None = None
+    reason: str = ""
+    """Why the episode ends with ``outcome`` ("" when the outcome says it all)."""
     watchdog: str | None = None
     """Why the follower holds (a watchdog event), when newly known."""
     new_hold: bool = False
@@ -95,9 +97,15 @@ class Episode:
                 progress.phases.append((self.phase, event.time))
         if progress.outcome is None and self.now() >= self.deadline():
             progress.outcome = Outcome.TIMEOUT
+        if progress.outcome is Outcome.TIMEOUT:  # the judge's time limit, or the deadline
+            progress.reason = self.timeout_reason()
 
     def deadline(self) -> float:
         return self.time_limit
+
+    def timeout_reason(self) -> str:
+        """The ``episode_ended`` reason of a timeout ("": the outcome says it all)."""
+        return ""
 
     def close(self) -> None:
         """Undo what the episode attached to the loop."""
@@ -225,6 +233,16 @@ class AutonomousEpisode(Episode):
         if round_trip_ms is not None:
             self.round_trips_ms.append(round_trip_ms)
         self._failure = None
+
+    def timeout_reason(self) -> str:
+        """Empty unless the follower held: then why it held (last)."""
+        if not self.watchdog_holds:
+            return ""
+        limit = f"the time limit ({self.deadline():g} s) ran out"
+        if self._reported is not None:
+            return f"{limit} while the follower held: {self.hold_cause}"
+        holds = f"{self.watchdog_holds} watchdog hold{'s' if self.watchdog_holds > 1 else ''}"
+        return f"{limit} after {holds}; the last: {self.hold_cause}"
 
     def _fail(self, cause: str) -> None:
         self.executor.request_failed()

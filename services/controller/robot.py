@@ -261,7 +261,7 @@ class Robot(RobotCommands):
             self._event(EventKind.FAULT, reason=controller.fault_reason or "fault")
             self._end_episode(Outcome.FAULT, controller.fault_reason or "fault")
         elif progress.outcome is not None:
-            self._end_episode(progress.outcome, "")
+            self._end_episode(progress.outcome, progress.reason)
         if progress.phases:
             self._publish_status()
 

@@ -17,7 +17,7 @@ import zenoh
 from bivla import keys
 from bivla.bus import Inbox, RequestError, request
 from bivla.codec import encode
-from bivla.errors import BivlaError
+from bivla.errors import BivlaError, NoReplyError
 from bivla.keys import CAMERAS
 from bivla.messages import (
     ActionChunk,
@@ -144,9 +144,21 @@ class PolicyLink:
             done(None, "policy link queue full")
 
     def request(self, observation: Observation, timeout: float) -> ActionChunk:
+        """One chunk for ``observation``, waiting at most ``timeout`` s.
+
+        Raises:
+            NoReplyError: no policy answered in time (the message names the key and timeout).
+            BivlaError: the policy answered with an error (its text) or an undecodable reply.
+        """
         start = time.perf_counter()
         try:
             chunk = request(self._session, keys.POLICY_CHUNK, observation, ActionChunk, timeout)
+        except NoReplyError:
+            self.failures += 1
+            raise NoReplyError(
+                f"no policy answered {keys.POLICY_CHUNK} within {timeout:g} s"
+                " (is a policy service running?)"
+            ) from None
         except BivlaError:
             self.failures += 1
             raise

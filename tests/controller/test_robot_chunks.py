@@ -8,7 +8,15 @@ import time
 
 import numpy as np
 
-from bivla.messages import ActionChunk, ControlAction, ControlRequest, EventKind, RobotMode
+from bivla.errors import RemoteError
+from bivla.messages import (
+    ActionChunk,
+    ControlAction,
+    ControlRequest,
+    EventKind,
+    Outcome,
+    RobotMode,
+)
 from services.controller.robot import Robot
 from services.controller.robot_settings import RobotSettings
 
@@ -134,3 +142,91 @@ def test_a_lockstep_robot_refuses_an_off_grid_dt_and_holds() -> None:
         assert "chunk dt 0.0125 s is not a whole number of 1 ms control periods" in reason
     finally:
         robot.close()
+
+
+def ended(outputs: Outputs):
+    (event,) = [e for e in outputs.events if e.kind is EventKind.EPISODE_ENDED]
+    return event
+
+
+NO_POLICY = "no policy answered bivla/policy/chunk within 2 s (is a policy service running?)"
+
+
+def test_a_dead_policy_is_reported_while_holding_and_in_the_timeout_reason() -> None:
+    """Realtime: no chunk by 1 s (a hold), then the link's error arrives during that hold; it
+    is reported too, and the timeout says why the follower held."""
+    link, outputs = HeldLink(), Outputs()
+    robot = Robot(RobotSettings(clock="realtime"), outputs, link)
+    try:
+        robot.execute(ControlAction.RESET, ControlRequest(time_limit=2.0))
+        robot.execute(ControlAction.START, ControlRequest(mode=RobotMode.AUTONOMOUS))
+        tick_until(robot, lambda: link.pending)
+        for _ in range(1100):
+            robot.tick()
+        assert [r.split(" (t=")[0] for r in outputs.watchdog()] == [
+            "no action chunk within 1 s of the start"
+        ]
+        _observation, done = link.pending.pop()
+        done(None, NO_POLICY)
+        robot.tick()
+        assert outputs.watchdog()[-1].startswith(f"the policy request failed: {NO_POLICY} (t=")
+        tick_until(robot, lambda: robot.episode is None)
+        assert robot.watchdog_holds == 1 and len(outputs.watchdog()) == 2  # one hold, 2 causes
+    finally:
+        robot.close()
+    assert ended(outputs).outcome is Outcome.TIMEOUT
+    assert ended(outputs).reason == (
+        f"the time limit (2 s) ran out while the follower held: the policy request failed: "
+        f"{NO_POLICY}"
+    )
+
+
+class ScriptedLink:
+    """Lockstep: answers the requests in turn with ``replies`` (an exception is raised), then
+    with a chunk that holds the follower where it is."""
+
+    def __init__(self, *replies) -> None:
+        self.replies = list(replies)
+
+    def submit(self, observation, done) -> None:
+        raise AssertionError("lockstep robots ask and wait")
+
+    def request(self, observation, timeout) -> ActionChunk:
+        reply = self.replies.pop(0) if self.replies else None
+        if isinstance(reply, Exception):
+            raise reply
+        return chunk_for(observation)
+
+
+def test_the_policy_error_text_is_the_hold_cause_and_the_timeout_names_it() -> None:
+    oom = RemoteError("bivla/policy/chunk", "internal", "CUDA out of memory")
+    outputs = Outputs()
+    robot = Robot(RobotSettings(clock="lockstep"), outputs, ScriptedLink(None, oom))
+    try:
+        robot.execute(ControlAction.RESET, ControlRequest(time_limit=1.0))
+        robot.execute(ControlAction.START, ControlRequest(mode=RobotMode.AUTONOMOUS))
+        while robot.episode is not None:
+            robot.tick()
+    finally:
+        robot.close()
+    cause = "the policy request failed: bivla/policy/chunk: internal: CUDA out of memory"
+    (reason,) = outputs.watchdog()
+    assert reason.startswith(f"{cause} (t=")
+    assert ended(outputs).outcome is Outcome.TIMEOUT
+    assert ended(outputs).reason == (
+        f"the time limit (1 s) ran out after 1 watchdog hold; the last: {cause}"
+    )
+    assert ended(outputs).detail["failed_requests"] == 1
+
+
+def test_a_timeout_without_holds_keeps_an_empty_reason() -> None:
+    outputs = Outputs()
+    robot = Robot(RobotSettings(clock="lockstep"), outputs, ScriptedLink())
+    try:
+        robot.execute(ControlAction.RESET, ControlRequest(time_limit=0.3))
+        robot.execute(ControlAction.START, ControlRequest(mode=RobotMode.AUTONOMOUS))
+        while robot.episode is not None:
+            robot.tick()
+    finally:
+        robot.close()
+    assert ended(outputs).outcome is Outcome.TIMEOUT and ended(outputs).reason == ""

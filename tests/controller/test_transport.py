@@ -1,16 +1,20 @@
-"""The robot's Zenoh outbox over a real loopback network: it knows whether anyone takes the
-camera frames (a lockstep robot then draws only the frames an observation needs)."""
+"""The robot's Zenoh side over a real loopback network: the outbox knows whether anyone takes
+the camera frames (a lockstep robot then draws only the frames an observation needs); the
+policy link says which key went unanswered."""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
 
+import numpy as np
 import pytest
 
 from bivla import keys
 from bivla.bus import BusSettings, open_session
-from services.controller.transport import Outbox
+from bivla.errors import NoReplyError
+from bivla.messages import Frame, Observation
+from services.controller.transport import Outbox, PolicyLink
 
 pytestmark = pytest.mark.network
 
@@ -40,3 +44,27 @@ def test_frames_are_wanted_only_while_someone_subscribes_to_a_camera(bus: BusSet
             joints.undeclare()
         finally:
             outbox.close()
+
+
+def observation() -> Observation:
+    frame = {"time": 0.0, "seq": 0, "encoding": "jpeg", "width": 16, "height": 16, "data": b""}
+    return Observation(
+        robot="omx7", episode="e", seq=1, time=0.0, follower=np.zeros((3, 5)),
+        overhead=Frame(camera="overhead", **frame), gripper=Frame(camera="gripper", **frame),
+    )  # fmt: skip
+
+
+def test_no_policy_is_an_error_naming_the_key_and_the_timeout(bus: BusSettings) -> None:
+    with open_session(bus) as session:
+        link = PolicyLink(session, timeout=0.2)
+        try:
+            with pytest.raises(NoReplyError) as refused:
+                link.request(observation(), 0.2)
+            said: list = []
+            link.submit(observation(), lambda chunk, error: said.append((chunk, error)))
+            assert settles(lambda: said)
+        finally:
+            link.close()
+    text = "no policy answered bivla/policy/chunk within 0.2 s (is a policy service running?)"
+    assert str(refused.value) == text
+    assert said == [(None, text)] and link.failures == 2
