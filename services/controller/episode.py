@@ -157,7 +157,8 @@ class AutonomousEpisode(Episode):
     and whenever the executor is stale or the policy gave no usable chunk (the watchdog).
 
     Each hold with a cause is reported once (``Progress.watchdog``), and again whenever the
-    policy link brings a different error while it lasts."""
+    policy link brings a different error while it lasts; a hold longer than
+    ``hold_timeout_s`` ends the episode (``fault``, with the cause)."""
 
     def __init__(
         self,
@@ -167,11 +168,17 @@ class AutonomousEpisode(Episode):
         build: ObservationBuilder,
         stale_timeout_s: float,
         retry_s: float = RETRY_AFTER_FAILURE,
+        hold_timeout_s: float | None = None,
     ) -> None:
+        """``hold_timeout_s``: a hold longer than this (episode s) ends the episode with
+        outcome ``fault`` and the hold's cause (``None``: holds never end it)."""
         super().__init__(scene, info)
         self.executor = executor
         self.build = build
         self.stale_timeout_s = stale_timeout_s
+        self.hold_timeout_s = hold_timeout_s
+        self._held_since: float | None = None
+        """Episode time the present hold began (``None``: following the chunks)."""
         self.retry_s = retry_s
         self.requests = 0
         self.failures = 0
@@ -257,8 +264,9 @@ class AutonomousEpisode(Episode):
         cause = self._hold_cause(now)
         if reference is None or cause is not None:
             self._hold(now, cause, progress)
+            self._end_long_hold(now, progress)
             return
-        self._reported = None
+        self._reported, self._held_since = None, None
         if controller.mode is Mode.HOLD:
             controller.set_mode(Mode.AUTONOMOUS)  # first chunk, or fresh chunks again
         if controller.mode is Mode.AUTONOMOUS:
@@ -276,6 +284,17 @@ class AutonomousEpisode(Episode):
         if self.executor.is_stale(now):
             return self.executor.stale_reason(now)
         return None
+
+    def _end_long_hold(self, now: float, progress: Progress) -> None:
+        """Past ``hold_timeout_s`` of holding: the episode ends, ``fault``, with the cause."""
+        if self._held_since is None:
+            self._held_since = now
+        limit = self.hold_timeout_s
+        if limit is None or now - self._held_since <= limit:
+            return
+        cause = self._reported or "no action chunk yet"
+        progress.outcome = Outcome.FAULT
+        progress.reason = f"the follower held for more than {limit:g} s (hold_timeout_s): {cause}"
 
     def _hold(self, now: float, cause: str | None, progress: Progress) -> None:
         """Hold the follower; report ``cause`` when this hold has not yet, or a new error of

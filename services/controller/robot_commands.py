@@ -94,6 +94,7 @@ class RobotCommands:
                 self.executor,
                 self.build_observation,
                 self.settings.stale_timeout_s,
+                hold_timeout_s=self.settings.hold_timeout_s,
             )
         self._event(EventKind.EPISODE_STARTED, detail=info.detail())
 

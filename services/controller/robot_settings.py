@@ -32,6 +32,9 @@ class RobotSettings(BaseSettings):
             :class:`~services.controller.executor.ExecutorConfig`).
         max_chunk_rows: most rows an action chunk may hold; a longer one is refused (the
             follower holds, a watchdog event says why).
+        hold_timeout_s: an autonomous episode whose follower holds longer than this (sim s)
+            ends with outcome ``fault`` and the hold's cause (a dead policy does not keep the
+            robot waiting until the time limit).
         policy_timeout_s: wall time a lockstep episode waits for a chunk before the watchdog
             holds the follower, s.
         language_timeout_s: wall time to wait for an embedding from the language service, s.
@@ -64,6 +67,7 @@ class RobotSettings(BaseSettings):
     ensemble_m: float = Field(0.01, ge=0)
     latency_factor: float = Field(1.5, ge=0)
     max_chunk_rows: int = Field(1000, ge=1, le=100_000)
+    hold_timeout_s: float = Field(5.0, gt=0)
     policy_timeout_s: float = Field(2.0, gt=0)
     language_timeout_s: float = Field(2.0, gt=0)
     spin_ms: float = Field(1.0, ge=0, le=1.0)

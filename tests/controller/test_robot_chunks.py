@@ -7,6 +7,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import pytest
 
 from bivla.errors import RemoteError
 from bivla.messages import (
@@ -230,3 +231,58 @@ def test_a_timeout_without_holds_keeps_an_empty_reason() -> None:
     finally:
         robot.close()
     assert ended(outputs).outcome is Outcome.TIMEOUT and ended(outputs).reason == ""
+
+
+def lockstep_episode(link, time_limit: float, **settings) -> Outputs:
+    """A lockstep autonomous episode with ``link`` run to its end; -> its outputs."""
+    outputs = Outputs()
+    robot = Robot(RobotSettings(clock="lockstep", **settings), outputs, link)
+    try:
+        robot.execute(ControlAction.RESET, ControlRequest(time_limit=time_limit))
+        robot.execute(ControlAction.START, ControlRequest(mode=RobotMode.AUTONOMOUS))
+        while robot.episode is not None:
+            robot.tick()
+        assert robot.scene.controller.mode is RobotMode.HOLD  # not latched in fault
+    finally:
+        robot.close()
+    return outputs
+
+
+OOM = RemoteError("bivla/policy/chunk", "internal", "CUDA out of memory")
+
+
+def test_a_hold_longer_than_hold_timeout_ends_the_episode_with_its_cause() -> None:
+    """Every request fails: the follower holds from 0.1 s; past 0.4 s of that the episode ends
+    (not at its 3 s time limit)."""
+    outputs = lockstep_episode(ScriptedLink(None, *[OOM] * 10), 3.0, hold_timeout_s=0.4)
+    end = ended(outputs)
+    assert end.outcome is Outcome.FAULT
+    assert end.reason == (
+        "the follower held for more than 0.4 s (hold_timeout_s): the policy request failed: "
+        "bivla/policy/chunk: internal: CUDA out of memory"
+    )
+    assert end.detail["duration"] == pytest.approx(0.1 + 0.4, abs=0.01)
+
+
+def test_holds_shorter_than_hold_timeout_do_not_add_up() -> None:
+    """Two holds of 0.5 s each (a failed request, a good one 0.5 s later), 0.6 s allowed."""
+    link = ScriptedLink(None, OOM, None, OOM)
+    outputs = lockstep_episode(link, 1.5, hold_timeout_s=0.6)
+    assert ended(outputs).outcome is Outcome.TIMEOUT
+    assert "after 2 watchdog holds" in ended(outputs).reason
+
+
+def test_waiting_for_a_first_chunk_counts_as_a_hold() -> None:
+    """Realtime, a policy that never answers: the episode ends after hold_timeout_s."""
+    link, outputs = HeldLink(), Outputs()
+    robot = Robot(RobotSettings(clock="realtime", hold_timeout_s=1.5), outputs, link)
+    try:
+        robot.execute(ControlAction.START, ControlRequest(mode=RobotMode.AUTONOMOUS))
+        tick_until(robot, lambda: robot.episode is None)
+    finally:
+        robot.close()
+    assert ended(outputs).outcome is Outcome.FAULT
+    assert ended(outputs).reason == (
+        "the follower held for more than 1.5 s (hold_timeout_s): "
+        "no action chunk within 1 s of the start"
+    )
