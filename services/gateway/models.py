@@ -41,6 +41,7 @@ class EpisodeIn(BaseModel):
 
     model_config = ConfigDict(
         extra="forbid",
+        allow_inf_nan=False,  # time_limit: NaN is "not a finite number", not "not > 0"
         json_schema_extra={"examples": [{"task": "two-target", "condition": "up", "seed": 0}]},
     )
     task: str = Field(description="two-target, two-source or three-ball", max_length=64)

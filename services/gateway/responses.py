@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from typing import Any
 
 from fastapi import Request
@@ -35,8 +36,25 @@ class AsciiJSONResponse(JSONResponse):
         ).encode("ascii")
 
 
+_NON_FINITE = {"nan": "NaN", "inf": "Infinity", "-inf": "-Infinity"}
+
+
+def json_safe(value: Any) -> Any:
+    """``value`` (JSON-able data) with each NaN or infinity, which JSON cannot carry, replaced
+    by its JavaScript name as a string (``"NaN"``, ``"Infinity"``, ``"-Infinity"``)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return _NON_FINITE[repr(value)]
+    if isinstance(value, dict):
+        return {key: json_safe(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(item) for item in value]
+    return value
+
+
 async def validation_error(request: Request, exc: Exception) -> AsciiJSONResponse:
-    """422 with FastAPI's usual body, rendered safely."""
+    """422 with FastAPI's usual body (``loc`` names the field), rendered safely: the input it
+    echoes may hold a lone surrogate or a NaN (Python's JSON parser accepts ``NaN``)."""
     if not isinstance(exc, RequestValidationError):
         raise exc
-    return AsciiJSONResponse({"detail": jsonable_encoder(exc.errors())}, status_code=422)
+    detail = json_safe(jsonable_encoder(exc.errors()))
+    return AsciiJSONResponse({"detail": detail}, status_code=422)
