@@ -17,6 +17,7 @@ from bivla import __version__
 from bivla.bus import BusSettings, Presence, open_session
 from services.gateway.deps import Context
 from services.gateway.errors import GatewayError
+from services.gateway.guard import RequestGuard, RequestRules
 from services.gateway.limits import BodyLimit
 from services.gateway.responses import AsciiJSONResponse, validation_error
 from services.gateway.routers import (
@@ -35,7 +36,9 @@ from services.gateway.state import EventHub
 
 DESCRIPTION = (
     "Operator API of the Bi-VLA workcell. Mutating endpoints need `Authorization: Bearer "
-    "<token>` when `BIVLA_GATEWAY_TOKEN` is set; reads are open."
+    "<token>` when `BIVLA_GATEWAY_TOKEN` is set; reads are open. Without a token, requests "
+    "must name an allowed Host and mutations from another web page's origin are refused (403). "
+    "Mutation bodies must be `application/json` (415)."
 )
 
 
@@ -112,4 +115,5 @@ def create_app(settings: GatewaySettings, bus: BusSettings) -> FastAPI:
             allow_methods=["GET", "POST"],
             allow_headers=["Authorization", "Content-Type"],
         )
+    app.add_middleware(RequestGuard, rules=RequestRules.of(settings))  # outermost: first
     return app

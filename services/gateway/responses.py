@@ -20,8 +20,10 @@ class ErrorOut(BaseModel):
 
 ERRORS: dict[int | str, dict[str, Any]] = {
     401: {"model": ErrorOut, "description": "missing or wrong bearer token"},
+    403: {"model": ErrorOut, "description": "no token set and another web page's origin"},
     409: {"model": ErrorOut, "description": "the robot is busy or in fault"},
     413: {"model": ErrorOut, "description": "request body too large"},
+    415: {"model": ErrorOut, "description": "the body is not application/json"},
     503: {"model": ErrorOut, "description": "a needed service is not reachable (named)"},
 }
 

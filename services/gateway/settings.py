@@ -17,7 +17,11 @@ class GatewaySettings(BaseSettings):
         host: address to bind; ``127.0.0.1`` by default (the compose file sets ``0.0.0.0``).
         port: TCP port.
         token: bearer token required by mutating endpoints; ``None``: no auth (local only).
-        cors_origins: allowed CORS origins, comma-separated in env; empty: CORS off.
+        cors_origins: allowed CORS origins, comma-separated in env; empty: CORS off. Without
+            a token they are also the only other origins that may post (see
+            :mod:`services.gateway.guard`).
+        allowed_hosts: without a token, ``Host`` names accepted besides the loopback names and
+            ``host`` (comma-separated in env; e.g. a LAN name when bound to 0.0.0.0).
         robots: robot ids this gateway operates (the first is the default), comma-separated.
         body_limit: largest accepted request body, bytes.
         control_timeout_s: wait for a robot control reply, s (reset loads a scene: seconds).
@@ -38,6 +42,7 @@ class GatewaySettings(BaseSettings):
     port: int = Field(8080, ge=0, le=65535)
     token: SecretStr | None = None
     cors_origins: Annotated[list[str], NoDecode] = []
+    allowed_hosts: Annotated[list[str], NoDecode] = []
     robots: Annotated[list[str], NoDecode] = [keys.DEFAULT_ROBOT]
     body_limit: int = Field(16 * 1024, ge=256, le=16 * 1024 * 1024)
     control_timeout_s: float = Field(15.0, gt=0, le=120)
@@ -50,7 +55,7 @@ class GatewaySettings(BaseSettings):
     mjpeg_fps: float = Field(15.0, gt=0, le=100)
     stall_s: float = Field(3.0, gt=0)
 
-    @field_validator("cors_origins", "robots", mode="before")
+    @field_validator("cors_origins", "allowed_hosts", "robots", mode="before")
     @classmethod
     def _split(cls, value: object) -> object:
         if isinstance(value, str):

@@ -21,7 +21,8 @@ EPISODE = '{"task": "two-target", "condition": "up", '
 @pytest.fixture(scope="module")
 def client() -> TestClient:
     app = create_app(GatewaySettings(), BusSettings())
-    return TestClient(app, raise_server_exceptions=False)  # not entered: no Zenoh session
+    # not entered: no lifespan, no Zenoh session; a loopback Host, as a browser on it sends
+    return TestClient(app, base_url="http://127.0.0.1:8080", raise_server_exceptions=False)
 
 
 @pytest.mark.parametrize(
