@@ -11,7 +11,7 @@ import zenoh
 from bivla.bus.inbox import Inbox, InboxStats, Overflow
 from bivla.codec import decode, encode
 from bivla.errors import DecodeError, NoReplyError, RemoteError, RequestError
-from bivla.messages import ErrorReply, Message
+from bivla.messages import ErrorReply, Message, fit_text
 
 log = logging.getLogger(__name__)
 
@@ -120,7 +120,7 @@ class Service:
 
 
 def _reply_error(query: zenoh.Query, code: str, message: str) -> None:
-    query.reply_err(encode(ErrorReply(code=code, message=message)))
+    query.reply_err(encode(ErrorReply(code=code, message=fit_text(message))))
 
 
 def request(

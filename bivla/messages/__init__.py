@@ -5,11 +5,27 @@ Import message classes from here; encode and decode them with :mod:`bivla.codec`
 
 from bivla.messages.base import Message, message
 from bivla.messages.common import ErrorReply, Heartbeat
-from bivla.messages.fields import ArraySpec, InvalidMessageError
-from bivla.messages.language import EmbedReply, EmbedRequest, Instruction, InstructionEmbedding
-from bivla.messages.policy import ActionChunk, Observation
+from bivla.messages.fields import (
+    MAX_BYTES,
+    MAX_ITEMS,
+    MAX_TEXT,
+    ArraySpec,
+    InvalidMessageError,
+    fit_text,
+)
+from bivla.messages.language import (
+    MAX_TEXTS,
+    EmbedReply,
+    EmbedRequest,
+    Instruction,
+    InstructionEmbedding,
+)
+from bivla.messages.policy import MAX_CHUNK_ROWS, ActionChunk, Observation
 from bivla.messages.recorder import Empty, EpisodeList, RecorderStatus
 from bivla.messages.robot import (
+    MAX_EMBEDDING_DIM,
+    MAX_PIXELS,
+    MAX_STATE_ABS,
     ControlAction,
     ControlReply,
     ControlRequest,
@@ -25,6 +41,14 @@ from bivla.messages.robot import (
 )
 
 __all__ = [
+    "MAX_BYTES",
+    "MAX_CHUNK_ROWS",
+    "MAX_EMBEDDING_DIM",
+    "MAX_ITEMS",
+    "MAX_PIXELS",
+    "MAX_STATE_ABS",
+    "MAX_TEXT",
+    "MAX_TEXTS",
     "ActionChunk",
     "ArraySpec",
     "ControlAction",
@@ -51,5 +75,6 @@ __all__ = [
     "RecorderStatus",
     "RobotMode",
     "RobotStatus",
+    "fit_text",
     "message",
 ]

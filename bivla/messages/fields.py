@@ -4,8 +4,13 @@ A message field is declared with an ordinary annotation. The supported kinds are
 ``int``, ``float`` (always finite), ``str``, ``bytes``, a ``StrEnum``, a nested
 :class:`~bivla.messages.base.Message`, ``list[str]``, ``dict[str, str | int | float | bool]``,
 ``X | None`` of any of these, and numpy arrays declared as
-``Annotated[np.ndarray, ArraySpec(dtype, shape)]``. Each kind is compiled once per class into a
-:class:`Field` that checks a Python value and converts it to and from its msgpack form.
+``Annotated[np.ndarray, ArraySpec(dtype, shape, bounds)]``. Each kind is compiled once per class
+into a :class:`Field` that checks a Python value and converts it to and from its msgpack form.
+
+Every kind has a size bound, checked on construction (so on decode too): a ``str`` at most
+:data:`MAX_TEXT` characters, ``bytes`` at most :data:`MAX_BYTES`, a list or dict at most
+:data:`MAX_ITEMS` entries, an array's free dimensions at most its ``bounds`` (and its values at
+most ``max_abs`` in magnitude when given).
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ import types
 import typing
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Annotated, Any, Union
+from typing import Annotated, Any, Final, Union
 
 import numpy as np
 
@@ -25,7 +30,15 @@ from bivla.errors import BivlaError
 
 
 class InvalidMessageError(BivlaError, ValueError):
-    """A message field holds a value of the wrong kind, dtype, shape or range."""
+    """A message field holds a value of the wrong kind, dtype, shape, size or range."""
+
+
+MAX_TEXT: Final = 65_536
+"""Most characters of any ``str`` field (ids, texts, reasons)."""
+MAX_BYTES: Final = 4096 * 4096 * 3
+"""Most bytes of any ``bytes`` field (a raw 4096 x 4096 RGB frame)."""
+MAX_ITEMS: Final = 65_536
+"""Most items of a ``list[str]`` and entries of a ``dict`` field."""
 
 
 @dataclass(frozen=True)
@@ -36,13 +49,21 @@ class ArraySpec:
         dtype: numpy dtype name (``"float64"``, ``"float32"``, ``"uint8"``); values are cast to it
             only when that cast is lossless for their kind (ints -> floats is fine, floats ->
             ints is not).
-        shape: expected shape; ``None`` for a dimension of any length.
+        shape: expected shape; ``None`` for a dimension of any length up to its bound.
+        bounds: the largest length of each ``None`` dimension, in order (one per ``None``).
         finite: reject NaN and infinities (float dtypes only).
+        max_abs: reject values larger than this in magnitude (``None``: no limit).
     """
 
     dtype: str
     shape: tuple[int | None, ...]
+    bounds: tuple[int, ...] = ()
     finite: bool = True
+    max_abs: float | None = None
+
+    def __post_init__(self) -> None:
+        if len(self.bounds) != self.shape.count(None):
+            raise TypeError(f"ArraySpec{self.shape}: one bound per free dimension, {self.bounds}")
 
     def describe(self) -> str:
         dims = ", ".join("N" if d is None else str(d) for d in self.shape)
@@ -109,13 +130,28 @@ def _check_float(value: Any, path: str) -> float:
 def _check_str(value: Any, path: str) -> str:
     if not isinstance(value, str):
         _fail(path, "str", value)
+    if len(value) > MAX_TEXT:
+        raise InvalidMessageError(f"{path}: {len(value)} characters, at most {MAX_TEXT}")
     return value
 
 
 def _check_bytes(value: Any, path: str) -> bytes:
     if not isinstance(value, bytes | bytearray | memoryview):
         _fail(path, "bytes", value)
+    if len(value) > MAX_BYTES:
+        raise InvalidMessageError(f"{path}: {len(value)} bytes, at most {MAX_BYTES}")
     return bytes(value)
+
+
+def fit_text(text: str, limit: int = MAX_TEXT) -> str:
+    """``text`` cut to at most ``limit`` characters (ending in ``...`` when cut), so a text from
+    elsewhere (a peer's error, an exception) always fits a ``str`` field."""
+    return text if len(text) <= limit else text[: max(0, limit - 3)] + "..."
+
+
+def _check_items(value: Any, path: str) -> None:
+    if len(value) > MAX_ITEMS:
+        raise InvalidMessageError(f"{path}: {len(value)} entries, at most {MAX_ITEMS}")
 
 
 def _identity(value: Any) -> Any:
@@ -170,6 +206,11 @@ def _array_field(spec: ArraySpec) -> Field:
             _check_shape(array, spec, path)
         if check_finite and not np.isfinite(array).all():
             raise InvalidMessageError(f"{path}: NaN or infinite values are not allowed")
+        if spec.max_abs is not None and array.size and np.abs(array).max() > spec.max_abs:
+            raise InvalidMessageError(
+                f"{path}: values must be at most {spec.max_abs:g} in magnitude, "
+                f"got {float(np.abs(array).max()):g}"
+            )
         return array
 
     def dump(array: np.ndarray) -> dict[str, Any]:
@@ -197,6 +238,13 @@ def _check_shape(array: np.ndarray, spec: ArraySpec, path: str) -> None:
         raise InvalidMessageError(
             f"{path}: expected shape {spec.describe()}, got {tuple(array.shape)}"
         )
+    free = [got for want, got in zip(spec.shape, array.shape, strict=True) if want is None]
+    for got, bound in zip(free, spec.bounds, strict=True):
+        if got > bound:
+            raise InvalidMessageError(
+                f"{path}: shape {tuple(array.shape)} exceeds the bounds {spec.bounds} of its "
+                f"free dimensions ({spec.describe()})"
+            )
 
 
 _ARRAY_KEYS = frozenset({"dtype", "shape", "data"})
@@ -239,6 +287,7 @@ def _list_of_str() -> Field:
     def check(value: Any, path: str) -> list[str]:
         if not isinstance(value, list | tuple):
             _fail(path, "list[str]", value)
+        _check_items(value, path)
         return [_check_str(item, f"{path}[{i}]") for i, item in enumerate(value)]
 
     return Field("", check, list, _pass, "list[str]", True)
@@ -248,6 +297,7 @@ def _scalar_dict() -> Field:
     def check(value: Any, path: str) -> dict[str, Scalar]:
         if not isinstance(value, dict):
             _fail(path, "dict[str, scalar]", value)
+        _check_items(value, path)
         result: dict[str, Scalar] = {}
         for key, item in value.items():
             _check_str(key, f"{path} key")
@@ -255,6 +305,8 @@ def _scalar_dict() -> Field:
                 raise InvalidMessageError(f"{path}[{key!r}]: expected a finite float, got {item}")
             if not isinstance(item, str | int | float | bool):
                 _fail(f"{path}[{key!r}]", "str, int, float or bool", item)
+            if isinstance(item, str):
+                _check_str(item, f"{path}[{key!r}]")
             if isinstance(item, int) and not isinstance(item, bool):
                 _check_int(item, f"{path}[{key!r}]")
             result[key] = item

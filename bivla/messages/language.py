@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Final
 
 import numpy as np
 
 from bivla.messages.base import Message, message
 from bivla.messages.fields import ArraySpec, InvalidMessageError
-from bivla.messages.robot import EmbeddingArray
+from bivla.messages.robot import MAX_EMBEDDING_DIM, EmbeddingArray
+
+MAX_TEXTS: Final = 1024
+"""Most texts one :class:`EmbedRequest` may ask for (and rows of an :class:`EmbedReply`)."""
 
 
 @message
@@ -31,7 +34,8 @@ class Instruction(Message):
 
 @message
 class EmbedRequest(Message):
-    """Query payload of ``bivla/language/embed``: the texts to embed (at least one)."""
+    """Query payload of ``bivla/language/embed``: the texts to embed (1 to
+    :data:`MAX_TEXTS`)."""
 
     TYPE = "embed_request"
     texts: list[str]
@@ -40,6 +44,10 @@ class EmbedRequest(Message):
         super().__post_init__()
         if not self.texts:
             raise InvalidMessageError("EmbedRequest.texts: at least one text is needed")
+        if len(self.texts) > MAX_TEXTS:
+            raise InvalidMessageError(
+                f"EmbedRequest.texts: {len(self.texts)} texts, at most {MAX_TEXTS}"
+            )
 
 
 @message
@@ -47,14 +55,17 @@ class EmbedReply(Message):
     """Reply of ``bivla/language/embed``.
 
     Attributes:
-        vectors: ``(N, D)`` float32, one L2-normalised row per requested text, in order.
+        vectors: ``(N, D)`` float32, one L2-normalised row per requested text, in order;
+            ``N <= MAX_TEXTS``, ``D <= MAX_EMBEDDING_DIM``.
         encoder: name of the encoder (``minilm``, ``siglip``, ``distilbert``, ...).
         dim: D.
         compute_ms: time spent computing the uncached rows, ms.
     """
 
     TYPE = "embed_reply"
-    vectors: Annotated[np.ndarray, ArraySpec("float32", (None, None))]
+    vectors: Annotated[
+        np.ndarray, ArraySpec("float32", (None, None), (MAX_TEXTS, MAX_EMBEDDING_DIM))
+    ]
     encoder: str
     dim: int
     compute_ms: float = 0.0

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import field
-from typing import Annotated
+from typing import Annotated, Final
 
 import numpy as np
 
@@ -12,12 +12,21 @@ from bivla.joints import N_JOINTS
 from bivla.messages.base import Message, message
 from bivla.messages.fields import ArraySpec, InvalidMessageError
 
+MAX_STATE_ABS: Final = 1e6
+"""Largest magnitude of a joint-state value a policy is sent or sends (rad, rad/s, N*m; m, m/s,
+N): far beyond any joint, small enough that a model's arithmetic on it cannot overflow."""
+MAX_EMBEDDING_DIM: Final = 4096
+"""Largest text-embedding dimension ``D``."""
+MAX_PIXELS: Final = 4096 * 4096
+"""Largest frame, ``width * height``."""
+
 JointStateArray = Annotated[np.ndarray, ArraySpec("float64", (3, N_JOINTS))]
 """``(3, 5)`` float64: rows angle (rad; m for the gripper), velocity (rad/s; m/s), torque
 (N*m; N); columns joint1..joint4, gripper (see :mod:`bivla.joints`)."""
 
-EmbeddingArray = Annotated[np.ndarray, ArraySpec("float32", (None,))]
-"""``(D,)`` float32 text embedding, L2-normalised by the language service."""
+EmbeddingArray = Annotated[np.ndarray, ArraySpec("float32", (None,), (MAX_EMBEDDING_DIM,))]
+"""``(D,)`` float32 text embedding, L2-normalised by the language service;
+``D <= MAX_EMBEDDING_DIM``."""
 
 
 class RobotMode(enum.StrEnum):
@@ -86,8 +95,8 @@ class Frame(Message):
         camera: camera name (``overhead`` or ``gripper``).
         encoding: ``jpeg`` (``data`` is a JPEG file) or ``raw`` (RGB uint8, row-major
             ``(height, width, 3)``).
-        width, height: image size, px.
-        data: the image bytes.
+        width, height: image size, px (``width * height <= MAX_PIXELS``).
+        data: the image bytes (raw: exactly ``width * height * 3``).
         episode: id of the running episode, or ``None``.
     """
 
@@ -106,6 +115,10 @@ class Frame(Message):
         if self.width <= 0 or self.height <= 0:
             raise InvalidMessageError(
                 f"Frame: size must be positive, got {self.width}x{self.height}"
+            )
+        if self.width * self.height > MAX_PIXELS:
+            raise InvalidMessageError(
+                f"Frame: {self.width}x{self.height} is more than {MAX_PIXELS} pixels (4096x4096)"
             )
         expected = self.width * self.height * 3
         if self.encoding is FrameEncoding.RAW and len(self.data) != expected:

@@ -13,7 +13,7 @@ from typing import Final
 
 import numpy as np
 
-from bivla.messages import ActionChunk, Observation, Outcome, Phase
+from bivla.messages import ActionChunk, Observation, Outcome, Phase, fit_text
 from services.controller.errors import ChunkRefused
 from services.controller.executor import ChunkExecutor
 from services.controller.modes import Mode
@@ -24,6 +24,8 @@ JUDGE_EVERY: Final = 10
 """Ticks between judge updates (10 ms)."""
 RETRY_AFTER_FAILURE: Final = 0.5
 """Episode seconds between chunk requests after a failed one."""
+MAX_CAUSE: Final = 1000
+"""Characters of a hold's cause kept from the policy link's error text."""
 SETTLE_AFTER: Final = 1.5
 """Seconds a teleoperation continues after the operator's plan ends (ball comes to rest)."""
 
@@ -252,6 +254,7 @@ class AutonomousEpisode(Episode):
         return f"{limit} after {holds}; the last: {self.hold_cause}"
 
     def _fail(self, cause: str) -> None:
+        cause = fit_text(cause, MAX_CAUSE)  # a peer's text: it goes into every event after
         self.executor.request_failed()
         self.failures += 1
         self._report_due = self._report_due or cause != self._reported

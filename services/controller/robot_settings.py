@@ -8,7 +8,7 @@ from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from bivla import keys
-from bivla.messages import FrameEncoding
+from bivla.messages import MAX_CHUNK_ROWS, FrameEncoding
 from services.controller.executor import ExecutorConfig
 from services.controller.frames import FrameSettings
 
@@ -66,7 +66,7 @@ class RobotSettings(BaseSettings):
     ensemble: bool = True
     ensemble_m: float = Field(0.01, ge=0)
     latency_factor: float = Field(1.5, ge=0)
-    max_chunk_rows: int = Field(1000, ge=1, le=100_000)
+    max_chunk_rows: int = Field(1000, ge=1, le=MAX_CHUNK_ROWS)
     hold_timeout_s: float = Field(5.0, gt=0)
     policy_timeout_s: float = Field(2.0, gt=0)
     language_timeout_s: float = Field(2.0, gt=0)

@@ -31,6 +31,7 @@ from bivla.messages import (
     JointSample,
     Message,
     Observation,
+    fit_text,
 )
 
 log = logging.getLogger(__name__)
@@ -214,7 +215,11 @@ class ControlHandler:
             status = self._submit(action, request_message).result(self._command_timeout)
         except RequestError as exc:
             return ControlReply(
-                ok=False, action=action, status=self._status(), error=str(exc), code=exc.code
+                ok=False,
+                action=action,
+                status=self._status(),
+                error=fit_text(str(exc)),
+                code=exc.code,
             )
         return ControlReply(ok=True, action=action, status=status)
 

@@ -9,6 +9,7 @@ import textwrap
 import threading
 import time
 
+import msgpack
 import numpy as np
 import pytest
 
@@ -27,10 +28,13 @@ from bivla.errors import BusError, NoReplyError, RemoteError
 from bivla.messages import (
     EmbedReply,
     EmbedRequest,
+    ErrorReply,
     Event,
+    Frame,
     Heartbeat,
     Instruction,
     JointSample,
+    Observation,
 )
 
 pytestmark = pytest.mark.network
@@ -270,3 +274,23 @@ def test_events_round_trip_over_the_network(bus: BusSettings) -> None:
             assert done.wait(5)
     assert got == [event]
     assert decode(encode(got[0]), Event).phase == "move"
+
+
+def test_a_state_of_1e300_is_a_bad_request_not_an_internal_error(bus: BusSettings) -> None:
+    """An observation whose follower state holds 1e300 (finite, but any arithmetic on it
+    overflows) is refused at decode with the field named; the handler never sees it."""
+    frame = Frame(time=0, seq=0, camera="overhead", encoding="jpeg", width=4, height=2, data=b"")
+    good = Observation(robot="omx0", episode="e", seq=1, time=0.0, follower=np.zeros((3, 5)),
+                       overhead=frame, gripper=frame.replace(camera="gripper"))  # fmt: skip
+    wire = msgpack.unpackb(encode(good))
+    wire["data"]["follower"]["data"] = np.full(15, 1e300, "<f8").tobytes()
+    seen: list = []
+    with open_session(bus) as server, open_session(bus) as client:
+        with Service(server, "bivla/test/policy", Observation, seen.append) as service:
+            time.sleep(0.2)
+            replies = list(client.get("bivla/test/policy", payload=msgpack.packb(wire), timeout=5))
+    (reply,) = replies
+    error = decode(reply.err.payload.to_bytes(), ErrorReply)
+    assert error.code == "bad_request", error
+    assert "Observation.follower: values must be at most 1e+06 in magnitude" in error.message
+    assert seen == [] and service.stats.malformed == 1 and service.stats.failed == 0
