@@ -125,6 +125,11 @@ class HealthOut(BaseModel):
     status: Literal["ok"]
     zenoh: bool
     sse_clients: int
+    dropped_presence: int = Field(
+        description="liveliness tokens and heartbeats dropped: an unknown service name, or "
+        "more instances of one service than the gateway keeps"
+    )
+    dropped_frames: int = Field(description="camera frames dropped: an unknown camera name")
 
 
 def status_fields(status: RobotStatus) -> dict[str, Any]:

@@ -4,6 +4,10 @@ Pure Python: no zenoh. The bridge's worker threads write frames and presence und
 events are handed to the event loop (``loop.call_soon_threadsafe``) and fanned out there to
 every SSE client through a bounded queue of its own, so a slow client only loses its own
 oldest events and never slows the others or the robot.
+
+Every table is bounded: frames of cameras that are not :data:`~bivla.keys.CAMERAS` and
+presence of services the table was not built for are dropped and counted (``dropped``), and a
+service keeps at most :data:`MAX_INSTANCES` instances.
 """
 
 from __future__ import annotations
@@ -14,8 +18,14 @@ import dataclasses
 import itertools
 import threading
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Final
+
+from bivla.keys import CAMERAS
+
+MAX_INSTANCES: Final = 64
+"""Instances (liveliness tokens, heartbeats) the gateway keeps per service."""
 
 
 @dataclass(frozen=True)
@@ -38,15 +48,22 @@ class StoredFrame:
 
 
 class FrameStore:
-    """Latest frame per robot and camera; thread-safe."""
+    """Latest frame per robot and camera; thread-safe. The robots are those the gateway
+    subscribes to; a frame of any camera but ``cameras`` is dropped and counted."""
 
-    def __init__(self) -> None:
+    def __init__(self, cameras: Iterable[str] = CAMERAS) -> None:
+        self._cameras = frozenset(cameras)
         self._frames: dict[tuple[str, str], StoredFrame] = {}
         self._count = 0
+        self.dropped = 0
+        """Frames of unknown cameras dropped."""
         self._lock = threading.Lock()
 
     def put(self, frame: StoredFrame) -> None:
         with self._lock:
+            if frame.camera not in self._cameras:
+                self.dropped += 1
+                return
             self._count += 1
             self._frames[frame.robot, frame.camera] = dataclasses.replace(frame, number=self._count)
 
@@ -65,24 +82,36 @@ class ServiceSeen:
 
 
 class ServiceTable:
-    """Liveliness tokens and heartbeats per service; thread-safe."""
+    """Liveliness tokens and heartbeats of ``services``; thread-safe. What names another
+    service, or a token beyond :data:`MAX_INSTANCES` of one, is dropped and counted; beyond
+    :data:`MAX_INSTANCES` heartbeats of one service, the oldest is forgotten."""
 
     def __init__(self, services: tuple[str, ...]) -> None:
         self._services = {name: ServiceSeen() for name in services}
+        self.dropped = 0
+        """Tokens and heartbeats dropped (unknown service, too many instances)."""
         self._lock = threading.Lock()
 
     def token(self, service: str, key: str, alive: bool) -> None:
         with self._lock:
-            tokens = self._services.setdefault(service, ServiceSeen()).tokens
-            if alive:
-                tokens.add(key)
+            seen = self._services.get(service)
+            if seen is None or (alive and key not in seen.tokens and _full(seen.tokens)):
+                self.dropped += 1
+            elif alive:
+                seen.tokens.add(key)
             else:
-                tokens.discard(key)
+                seen.tokens.discard(key)
 
     def heartbeat(self, service: str, instance: str, stalled_s: float, state: str) -> None:
         with self._lock:
-            seen = self._services.setdefault(service, ServiceSeen())
-            seen.heartbeats[instance] = (time.time(), stalled_s, state)
+            seen = self._services.get(service)
+            if seen is None:
+                self.dropped += 1
+                return
+            beats = seen.heartbeats
+            if instance not in beats and _full(beats):
+                del beats[min(beats, key=lambda name: beats[name][0])]  # the oldest
+            beats[instance] = (time.time(), stalled_s, state)
 
     def has_token(self, service: str, instance: str | None = None) -> bool:
         """Whether ``service`` has a token (for ``instance``: ``bivla/alive/{service}/{it}``)."""
@@ -99,6 +128,10 @@ class ServiceTable:
         now = time.time() if now is None else now
         with self._lock:
             return {name: _describe(seen, stall_s, now) for name, seen in self._services.items()}
+
+
+def _full(instances: set[str] | dict[str, Any]) -> bool:
+    return len(instances) >= MAX_INSTANCES
 
 
 def _describe(seen: ServiceSeen, stall_s: float, now: float) -> dict[str, Any]:

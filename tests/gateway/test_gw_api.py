@@ -224,7 +224,13 @@ def test_status_shows_services_and_the_robot(network) -> None:
 
     # The SSE client of the previous test hung up: the gateway noticed and let it go.
     wait_until(lambda: health()["sse_clients"] == 0, 5, "the SSE listener to leave")
-    assert health() == {"status": "ok", "zenoh": True, "sse_clients": 0}
+    assert health() == {
+        "status": "ok",
+        "zenoh": True,
+        "sse_clients": 0,
+        "dropped_presence": 0,  # a normal system says nothing the tables refuse
+        "dropped_frames": 0,
+    }
 
 
 def test_cameras_serve_the_latest_jpeg_and_an_mjpeg_stream(network) -> None:
