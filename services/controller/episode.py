@@ -13,7 +13,8 @@ from typing import Final
 
 import numpy as np
 
-from bivla.messages import ActionChunk, Observation, Outcome, Phase
+from bivla.messages import ActionChunk, Observation, Outcome, Phase, fit_text
+from services.controller.errors import ChunkRefused
 from services.controller.executor import ChunkExecutor
 from services.controller.modes import Mode
 from services.controller.operator import ScriptedOperator
@@ -23,6 +24,8 @@ JUDGE_EVERY: Final = 10
 """Ticks between judge updates (10 ms)."""
 RETRY_AFTER_FAILURE: Final = 0.5
 """Episode seconds between chunk requests after a failed one."""
+MAX_CAUSE: Final = 1000
+"""Characters of a hold's cause kept from the policy link's error text."""
 SETTLE_AFTER: Final = 1.5
 """Seconds a teleoperation continues after the operator's plan ends (ball comes to rest)."""
 
@@ -55,7 +58,12 @@ class Progress:
 
     phases: list[tuple[Phase, float]] = field(default_factory=list)
     outcome: Outcome | None = None
+    reason: str = ""
+    """Why the episode ends with ``outcome`` ("" when the outcome says it all)."""
     watchdog: str | None = None
+    """Why the follower holds (a watchdog event), when newly known."""
+    new_hold: bool = False
+    """``watchdog`` starts a hold (else: a new cause of the same hold)."""
 
 
 class Episode:
@@ -91,9 +99,15 @@ class Episode:
                 progress.phases.append((self.phase, event.time))
         if progress.outcome is None and self.now() >= self.deadline():
             progress.outcome = Outcome.TIMEOUT
+        if progress.outcome is Outcome.TIMEOUT:  # the judge's time limit, or the deadline
+            progress.reason = self.timeout_reason()
 
     def deadline(self) -> float:
         return self.time_limit
+
+    def timeout_reason(self) -> str:
+        """The ``episode_ended`` reason of a timeout ("": the outcome says it all)."""
+        return ""
 
     def close(self) -> None:
         """Undo what the episode attached to the loop."""
@@ -142,7 +156,11 @@ ObservationBuilder = Callable[[float, int], Observation]
 
 class AutonomousEpisode(Episode):
     """The chunk executor stands in for the leader; the follower holds until the first chunk
-    and whenever the executor is stale (the watchdog)."""
+    and whenever the executor is stale or the policy gave no usable chunk (the watchdog).
+
+    Each hold with a cause is reported once (``Progress.watchdog``), and again whenever the
+    policy link brings a different error while it lasts; a hold longer than
+    ``hold_timeout_s`` ends the episode (``fault``, with the cause)."""
 
     def __init__(
         self,
@@ -152,19 +170,31 @@ class AutonomousEpisode(Episode):
         build: ObservationBuilder,
         stale_timeout_s: float,
         retry_s: float = RETRY_AFTER_FAILURE,
+        hold_timeout_s: float | None = None,
     ) -> None:
+        """``hold_timeout_s``: a hold longer than this (episode s) ends the episode with
+        outcome ``fault`` and the hold's cause (``None``: holds never end it)."""
         super().__init__(scene, info)
         self.executor = executor
         self.build = build
         self.stale_timeout_s = stale_timeout_s
+        self.hold_timeout_s = hold_timeout_s
+        self._held_since: float | None = None
+        """Episode time the present hold began (``None``: following the chunks)."""
         self.retry_s = retry_s
         self.requests = 0
         self.failures = 0
-        self._failed = False
+        self.refused = 0
+        self._failure: str | None = None
+        """Why the last request gave no usable chunk (until one does)."""
         self._retry_at = 0.0
         self.watchdog_holds = 0
+        self.hold_cause = ""
+        """Why the follower held last (empty: it never did)."""
+        self._reported: str | None = None
+        """The cause of the present hold last reported (``None``: none yet, or following)."""
+        self._report_due = False
         self.round_trips_ms: list[float] = []
-        self._stale_reported = False
         executor.reset()
 
     def stats(self) -> dict[str, float | int | str]:
@@ -191,42 +221,94 @@ class AutonomousEpisode(Episode):
         self.requests += 1
         return self.build(now, self.requests)
 
-    def receive(self, chunk: ActionChunk | None, round_trip_ms: float | None = None) -> None:
-        """A chunk arrived (``None``: the request failed; try again) ``round_trip_ms`` after
-        its request was sent."""
-        if chunk is not None and round_trip_ms is not None:
-            self.round_trips_ms.append(round_trip_ms)
+    def receive(
+        self,
+        chunk: ActionChunk | None,
+        round_trip_ms: float | None = None,
+        error: str | None = None,
+    ) -> None:
+        """A chunk arrived ``round_trip_ms`` after its request was sent, or (``None``) the
+        request failed with ``error``. A failed request or a chunk the executor refuses
+        holds the follower at once, with that cause; the next request goes a little later."""
         if chunk is None:
-            # No chunk means no policy to follow: hold at once, retry a little later.
-            self.executor.request_failed()
-            self.failures += 1
-            self._failed = True
-            self._retry_at = self.now() + self.retry_s
+            self._fail(f"the policy request failed: {error or 'no reason given'}")
             return
-        self._failed = False
-        self.executor.add_chunk(chunk.time, chunk.dt, chunk.actions, now=self.now())
+        try:
+            self.executor.add_chunk(chunk.time, chunk.dt, chunk.actions, now=self.now())
+        except ChunkRefused as exc:
+            self.refused += 1
+            self._fail(f"refused the policy's chunk: {exc}")
+            return
+        if round_trip_ms is not None:
+            self.round_trips_ms.append(round_trip_ms)
+        self._failure = None
+
+    def timeout_reason(self) -> str:
+        """Empty unless the follower held: then why it held (last)."""
+        if not self.watchdog_holds:
+            return ""
+        limit = f"the time limit ({self.deadline():g} s) ran out"
+        if self._reported is not None:
+            return f"{limit} while the follower held: {self.hold_cause}"
+        holds = f"{self.watchdog_holds} watchdog hold{'s' if self.watchdog_holds > 1 else ''}"
+        return f"{limit} after {holds}; the last: {self.hold_cause}"
+
+    def _fail(self, cause: str) -> None:
+        cause = fit_text(cause, MAX_CAUSE)  # a peer's text: it goes into every event after
+        self.executor.request_failed()
+        self.failures += 1
+        self._report_due = self._report_due or cause != self._reported
+        self._failure = cause
+        self._retry_at = self.now() + self.retry_s
 
     def before_tick(self, progress: Progress) -> None:
         now, controller = self.now(), self.scene.controller
         reference = self.executor.reference(now)
-        starved = self.executor.chunks_received == 0 and now > self.stale_timeout_s
-        stale = starved or self._failed or self.executor.is_stale(now)
-        if reference is None or stale:
-            if controller.mode is Mode.AUTONOMOUS:
-                controller.set_mode(Mode.HOLD)
-            if stale and not self._stale_reported:
-                self._stale_reported = True
-                self.watchdog_holds += 1
-                if self._failed:
-                    why = "the policy request failed"
-                elif starved:
-                    why = f"no action chunk within {self.stale_timeout_s:g} s of the start"
-                else:
-                    why = self.executor.stale_reason(now)
-                progress.watchdog = f"{why} (t={now:.3f} s): holding the follower"
+        cause = self._hold_cause(now)
+        if reference is None or cause is not None:
+            self._hold(now, cause, progress)
+            self._end_long_hold(now, progress)
             return
-        self._stale_reported = False
+        self._reported, self._held_since = None, None
         if controller.mode is Mode.HOLD:
             controller.set_mode(Mode.AUTONOMOUS)  # first chunk, or fresh chunks again
         if controller.mode is Mode.AUTONOMOUS:
             controller.set_leader_reference(reference[0], reference[1], reference[2])
+
+    def _hold_cause(self, now: float) -> str | None:
+        """Why the follower must hold at ``now``; ``None``: it may follow the chunks (or
+        wait, within the stale timeout, for the first one)."""
+        if self._failure is not None:
+            return self._failure
+        if self.executor.chunks_received == 0:
+            if now > self.stale_timeout_s:
+                return f"no action chunk within {self.stale_timeout_s:g} s of the start"
+            return None
+        if self.executor.is_stale(now):
+            return self.executor.stale_reason(now)
+        return None
+
+    def _end_long_hold(self, now: float, progress: Progress) -> None:
+        """Past ``hold_timeout_s`` of holding: the episode ends, ``fault``, with the cause."""
+        if self._held_since is None:
+            self._held_since = now
+        limit = self.hold_timeout_s
+        if limit is None or now - self._held_since <= limit:
+            return
+        cause = self._reported or "no action chunk yet"
+        progress.outcome = Outcome.FAULT
+        progress.reason = f"the follower held for more than {limit:g} s (hold_timeout_s): {cause}"
+
+    def _hold(self, now: float, cause: str | None, progress: Progress) -> None:
+        """Hold the follower; report ``cause`` when this hold has not yet, or a new error of
+        the policy link came."""
+        controller = self.scene.controller
+        if controller.mode is Mode.AUTONOMOUS:
+            controller.set_mode(Mode.HOLD)
+        if cause is None or (self._reported is not None and not self._report_due):
+            return
+        if self._reported is None:
+            self.watchdog_holds += 1
+            progress.new_hold = True
+        self._reported, self._report_due, self.hold_cause = cause, False, cause
+        progress.watchdog = f"{cause} (t={now:.3f} s): holding the follower"

@@ -8,7 +8,7 @@ from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from bivla import keys
-from bivla.messages import FrameEncoding
+from bivla.messages import MAX_CHUNK_ROWS, FrameEncoding
 from services.controller.executor import ExecutorConfig
 from services.controller.frames import FrameSettings
 
@@ -30,6 +30,11 @@ class RobotSettings(BaseSettings):
         camera_period_s: camera period in sim time, s (0.01 = 100 Hz).
         requery_s, stale_timeout_s, ensemble, ensemble_m, latency_factor: the chunk executor (see
             :class:`~services.controller.executor.ExecutorConfig`).
+        max_chunk_rows: most rows an action chunk may hold; a longer one is refused (the
+            follower holds, a watchdog event says why).
+        hold_timeout_s: an autonomous episode whose follower holds longer than this (sim s)
+            ends with outcome ``fault`` and the hold's cause (a dead policy does not keep the
+            robot waiting until the time limit).
         policy_timeout_s: wall time a lockstep episode waits for a chunk before the watchdog
             holds the follower, s.
         language_timeout_s: wall time to wait for an embedding from the language service, s.
@@ -61,6 +66,8 @@ class RobotSettings(BaseSettings):
     ensemble: bool = True
     ensemble_m: float = Field(0.01, ge=0)
     latency_factor: float = Field(1.5, ge=0)
+    max_chunk_rows: int = Field(1000, ge=1, le=MAX_CHUNK_ROWS)
+    hold_timeout_s: float = Field(5.0, gt=0)
     policy_timeout_s: float = Field(2.0, gt=0)
     language_timeout_s: float = Field(2.0, gt=0)
     spin_ms: float = Field(1.0, ge=0, le=1.0)
@@ -91,4 +98,5 @@ class RobotSettings(BaseSettings):
             ensemble=self.ensemble,
             ensemble_m=self.ensemble_m,
             latency_factor=self.latency_factor,
+            max_rows=self.max_chunk_rows,
         )

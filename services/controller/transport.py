@@ -17,7 +17,7 @@ import zenoh
 from bivla import keys
 from bivla.bus import Inbox, RequestError, request
 from bivla.codec import encode
-from bivla.errors import BivlaError
+from bivla.errors import BivlaError, NoReplyError
 from bivla.keys import CAMERAS
 from bivla.messages import (
     ActionChunk,
@@ -31,6 +31,7 @@ from bivla.messages import (
     JointSample,
     Message,
     Observation,
+    fit_text,
 )
 
 log = logging.getLogger(__name__)
@@ -144,9 +145,21 @@ class PolicyLink:
             done(None, "policy link queue full")
 
     def request(self, observation: Observation, timeout: float) -> ActionChunk:
+        """One chunk for ``observation``, waiting at most ``timeout`` s.
+
+        Raises:
+            NoReplyError: no policy answered in time (the message names the key and timeout).
+            BivlaError: the policy answered with an error (its text) or an undecodable reply.
+        """
         start = time.perf_counter()
         try:
             chunk = request(self._session, keys.POLICY_CHUNK, observation, ActionChunk, timeout)
+        except NoReplyError:
+            self.failures += 1
+            raise NoReplyError(
+                f"no policy answered {keys.POLICY_CHUNK} within {timeout:g} s"
+                " (is a policy service running?)"
+            ) from None
         except BivlaError:
             self.failures += 1
             raise
@@ -202,7 +215,11 @@ class ControlHandler:
             status = self._submit(action, request_message).result(self._command_timeout)
         except RequestError as exc:
             return ControlReply(
-                ok=False, action=action, status=self._status(), error=str(exc), code=exc.code
+                ok=False,
+                action=action,
+                status=self._status(),
+                error=fit_text(str(exc)),
+                code=exc.code,
             )
         return ControlReply(ok=True, action=action, status=status)
 

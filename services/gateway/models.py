@@ -41,6 +41,7 @@ class EpisodeIn(BaseModel):
 
     model_config = ConfigDict(
         extra="forbid",
+        allow_inf_nan=False,  # time_limit: NaN is "not a finite number", not "not > 0"
         json_schema_extra={"examples": [{"task": "two-target", "condition": "up", "seed": 0}]},
     )
     task: str = Field(description="two-target, two-source or three-ball", max_length=64)
@@ -124,6 +125,11 @@ class HealthOut(BaseModel):
     status: Literal["ok"]
     zenoh: bool
     sse_clients: int
+    dropped_presence: int = Field(
+        description="liveliness tokens and heartbeats dropped: an unknown service name, or "
+        "more instances of one service than the gateway keeps"
+    )
+    dropped_frames: int = Field(description="camera frames dropped: an unknown camera name")
 
 
 def status_fields(status: RobotStatus) -> dict[str, Any]:
