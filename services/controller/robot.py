@@ -105,12 +105,16 @@ class Robot(RobotCommands):
         policy: PolicyLink | None = None,
         frames: FrameFactory | None = None,
         frames_wanted: Callable[[], bool] | None = None,
+        joints_every: int = 1,
     ) -> None:
         """``frames`` builds each scene's frame source (default: render in this process, on
         the loop thread in lockstep and on a render thread in realtime). ``frames_wanted``
         (lockstep, default frame source): whether anyone takes the frames now; while it says
-        no, a frame is drawn only for an observation (the same pixels, a tenth of the cost)."""
+        no, a frame is drawn only for an observation (the same pixels, a tenth of the cost).
+        ``joints_every``: give ``outputs`` the joint sample of one tick in this many (an
+        evaluation keeps 20 Hz; the service publishes every tick)."""
         self.settings = settings
+        self._joints_every = max(1, int(joints_every))
         self._frames_factory = frames
         self._frames_wanted = frames_wanted
         self.outputs = outputs
@@ -205,8 +209,16 @@ class Robot(RobotCommands):
         self._report(progress)
 
     def _publish_tick(self) -> None:
-        controller, episode = self.scene.controller, self.episode
+        episode = self.episode
         episode_id = episode.info.id if episode is not None else None
+        if self.seq % self._joints_every == 0:
+            self._publish_joints(episode_id)
+        if self.seq % self._frame_every == 0:
+            self.frames.capture(episode_id)
+        self._note_mode()
+
+    def _publish_joints(self, episode_id: str | None) -> None:
+        controller = self.scene.controller
         self.outputs.joints(
             JointSample(
                 time=self.scene.workcell.time,
@@ -218,9 +230,6 @@ class Robot(RobotCommands):
                 wall_time=time.time(),
             )
         )
-        if self.seq % self._frame_every == 0:
-            self.frames.capture(episode_id)
-        self._note_mode()
 
     def _note_mode(self) -> None:
         """A ``mode_changed`` event (and a new status) when the controller's mode changed."""

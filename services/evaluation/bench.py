@@ -29,7 +29,7 @@ def register(targets: argparse._SubParsersAction) -> None:
     p.add_argument("--task", default="two-target")
     p.add_argument("--trials", type=int, default=20, help="trials per mode (both conditions)")
     p.add_argument("--seed", type=int, default=100, help="first seed")
-    p.add_argument("--batch", type=int, default=1, help="trials side by side in current mode")
+    p.add_argument("--batch", type=int, default=8, help="trials side by side in current mode")
     p.add_argument("--runtime", choices=("auto", "openvino", "torch"), default="auto",
                    help="runtime of current mode")  # fmt: skip
     p.set_defaults(func=run)
@@ -46,7 +46,7 @@ def measure_mode(
     from services.evaluation.worker import Job
 
     per_condition = max(1, trials // 2)
-    config = EvalConfig(checkpoint, task, Path("unused"), trials=per_condition, seed=seed)
+    config = EvalConfig(checkpoint, task, Path("unused"), trials=per_condition, seed=seed, videos=0)
     specs, _ = plan_trials(config)
     job = Job(str(checkpoint), task, [], runtime=runtime, batch=batch)
     start = time.perf_counter()

@@ -43,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--device", default="cpu", help="torch device of the policy")
     p.add_argument("--runtime", choices=("auto", "openvino", "torch"), default="auto",
                    help="inference runtime (auto: OpenVINO on CPU, torch on CUDA)")  # fmt: skip
-    p.add_argument("--batch", type=int, default=1, metavar="N",
+    p.add_argument("--batch", type=int, default=8, metavar="N",
                    help="trials each worker runs side by side, their chunk queries answered "
                    "in one forward pass (1: one at a time)")  # fmt: skip
     p.add_argument(

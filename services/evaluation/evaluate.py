@@ -64,7 +64,7 @@ class EvalConfig:
     method: str | None = None
     executor: dict[str, Any] = field(default_factory=dict)
     runtime: str = "auto"
-    batch: int = 1
+    batch: int = 8
 
 
 def plan_trials(config: EvalConfig) -> tuple[list[TrialSpec], dict[str, str]]:

@@ -312,7 +312,9 @@ class TrialRunner:
         self.recorder = TrialRecorder()
         first = self.task.conditions[0]
         settings = robot_settings(task, first, executor)
-        self.robot = Robot(settings, self.recorder, self.link, self._frame_source)
+        self.robot = Robot(
+            settings, self.recorder, self.link, self._frame_source, joints_every=JOINT_EVERY
+        )
 
     def _frame_source(self, workcell: Any, task: str, settings: Any) -> Any:
         """Frames drawn only for the video and the observations (a trial without video draws

@@ -124,38 +124,58 @@ def input_shapes(config: PolicyConfig) -> list[tuple[int, ...]]:
 def build_export(model: BiVLAModel, key: ExportKey, root: Path) -> Path:
     """Convert ``model`` to OpenVINO under ``key.folder(root)``; returns that folder.
 
-    Written into a temporary folder beside it and renamed, so a crash leaves no half export.
+    Written into a temporary folder beside it and renamed, so a crash leaves no half export;
+    when another process renamed its own first, that one is kept.
 
     Raises:
-        ExportError: OpenVINO is missing or the conversion failed.
+        ExportError: OpenVINO is missing, the conversion failed, or the cache is not writable.
     """
     ov = import_openvino()
     target = key.folder(root)
-    root.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=root))
     try:
-        graph = InferenceGraph(model)
-        try:
-            with torch.no_grad(), warnings.catch_warnings():
-                # the backbone's "same" padding is traced as constants: right, the image
-                # size is part of the config the export is keyed by
-                warnings.simplefilter("ignore", torch.jit.TracerWarning)
-                warnings.filterwarnings("ignore", "`torch.jit.trace", DeprecationWarning)
-                converted = ov.convert_model(
-                    graph,
-                    example_input=tuple(example_inputs(model.config)),
-                    input=input_shapes(model.config),
-                )
-            ov.save_model(converted, str(staging / GRAPH), compress_to_fp16=False)
-        except Exception as exc:  # tracing and OpenVINO raise many types; all mean no export
-            raise ExportError(f"OpenVINO conversion failed: {type(exc).__name__}: {exc}") from exc
+        root.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=root))
+    except OSError as exc:
+        raise ExportError(f"cannot write the export cache {root}: {exc}") from exc
+    try:
+        _convert(ov, model, staging)
         manifest = {"format": EXPORT_FORMAT, **key.to_json(), "openvino": ov.get_version()}
         (staging / MANIFEST).write_text(json.dumps(manifest, indent=1))
-        shutil.rmtree(target, ignore_errors=True)
-        os.replace(staging, target)
+        _install(staging, target)
+    except OSError as exc:
+        raise ExportError(f"cannot write the export {target}: {exc}") from exc
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return target
+
+
+def _convert(ov: Any, model: BiVLAModel, folder: Path) -> None:
+    graph = InferenceGraph(model)
+    try:
+        with torch.no_grad(), warnings.catch_warnings():
+            # the backbone's "same" padding is traced as constants: right, the image size is
+            # part of the config the export is keyed by
+            warnings.simplefilter("ignore", torch.jit.TracerWarning)
+            warnings.filterwarnings("ignore", "`torch.jit.trace", DeprecationWarning)
+            converted = ov.convert_model(
+                graph, example_input=tuple(example_inputs(model.config)),
+                input=input_shapes(model.config),
+            )  # fmt: skip
+        ov.save_model(converted, str(folder / GRAPH), compress_to_fp16=False)
+    except Exception as exc:  # tracing and OpenVINO raise many types; all mean no export
+        raise ExportError(f"OpenVINO conversion failed: {type(exc).__name__}: {exc}") from exc
+
+
+def _install(staging: Path, target: Path) -> None:
+    """Rename ``staging`` to ``target``, replacing a refused export there; if another process
+    installed one meanwhile, keep it (the load checks it like any other)."""
+    if target.exists():
+        shutil.rmtree(target, ignore_errors=True)
+    try:
+        os.replace(staging, target)
+    except OSError:
+        if not (target / MANIFEST).is_file():
+            raise
 
 
 def check_manifest(folder: Path, key: ExportKey) -> None:

@@ -157,3 +157,23 @@ def test_frames_nobody_takes_are_drawn_only_for_observations_with_the_same_pixel
     # published: only the frames observations asked for (the first one is the reset's last)
     assert {f.seq for f in lazy_out.frames} == asked
     assert lazy_drawn <= len(lazy) + 1 < watched_drawn
+
+
+def test_joints_every_hands_on_one_sample_in_n_and_changes_no_tick() -> None:
+    every = Recorder()
+    robot = Robot(RobotSettings(clock="lockstep"), every, joints_every=50)
+    try:
+        robot.execute(
+            ControlAction.RESET, ControlRequest(task="two-target", condition="up", seed=3)
+        )
+        robot.execute(ControlAction.START, TELEOP)
+        for _ in range(300):
+            robot.tick()
+    finally:
+        robot.close()
+    angles, _ = first_episode_ticks(idle_loops=0)
+    kept = [s for s in every.samples if s.episode is not None]
+    assert kept and all(s.seq % 50 == 0 for s in kept)
+    assert len(every.samples) == robot.seq // 50
+    start = kept[0].seq - (robot.seq - 300)  # episode tick of the first kept sample
+    np.testing.assert_array_equal(kept[0].follower[0], angles[start - 1])

@@ -46,8 +46,12 @@ def test_the_chunk_bench_breaks_the_round_trip_down(tiny_bi_act: Path) -> None:
 
 
 @pytest.mark.slow
-def test_the_eval_bench_runs_each_mode_on_a_worker(tiny_bi_act: Path) -> None:
+def test_the_eval_bench_runs_each_mode_on_a_worker(
+    tiny_bi_act: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
     result = measure_mode(tiny_bi_act, "two-target", 4, 0, runtime="openvino", batch=2)
+    assert not any(tmp_path.iterdir())  # no videos, no report: a bench writes nothing
     assert result["trials"] == 4 and not result["failures"]
     assert result["trials_per_minute"] > 0
     assert set(result["outcomes"]) == {"up:0", "up:1", "down:0", "down:1"}

@@ -183,3 +183,15 @@ def test_the_cache_lies_outside_the_checkout(monkeypatch, tmp_path: Path) -> Non
     assert default_cache_root() == tmp_path / "bivla" / "policy"
     monkeypatch.setenv("BIVLA_POLICY_CACHE", str(tmp_path / "mine"))
     assert default_cache_root() == tmp_path / "mine"
+
+
+def test_an_unwritable_cache_falls_back_to_torch(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    folder = _checkpoint(tmp_path / "ckpt")
+    blocked = tmp_path / "not-a-folder"
+    blocked.write_text("a file where the cache would go")
+    with caplog.at_level(logging.WARNING):
+        policy = Policy.load(folder, cache_root=blocked)
+    assert isinstance(policy.runtime, TorchRuntime)
+    assert "cannot write the export cache" in caplog.text and str(blocked) in caplog.text
