@@ -34,6 +34,11 @@ def register(targets: argparse._SubParsersAction) -> None:
     p.add_argument("--runtime", choices=("auto", "openvino", "torch"), default="auto",
                    help="runtime of inference_batch1 (eager is measured too)")  # fmt: skip
     p.add_argument("--freeze-backbone", action="store_true")
+    p.add_argument("--profile", action="store_true",
+                   help="also time a training step's parts (training_profile)")  # fmt: skip
+    p.add_argument("--profile-steps", type=int, default=5, help="timed steps of the profile")
+    p.add_argument("--dataset", action="append", type=Path, default=[], metavar="DIR",
+                   help="profile on this recorded dataset too (repeat for several)")  # fmt: skip
     p.set_defaults(func=run)
 
 
@@ -183,4 +188,48 @@ def measure(args: argparse.Namespace, checkpoint: Path) -> dict[str, Any]:
     )
     if args.train_steps > 0:
         report["training_cpu"] = training_rate(config, args.train_steps, args.batch_size)
+    if args.profile:
+        report["training_profile"] = training_profile(
+            config, args.profile_steps, args.batch_size, args.dataset
+        )
     return report
+
+
+def training_profile(
+    config: Any, steps: int, batch_size: int, datasets: list[Path]
+) -> dict[str, Any]:
+    """:func:`services.policy.profile.profile_steps` on synthetic samples and, given
+    ``datasets``, on those recorded datasets (random embeddings: a run embeds once)."""
+    from services.policy.synthetic import SyntheticDabi
+
+    synthetic = SyntheticDabi(64, config.chunk_size, config.image_size)
+    profiles: dict[str, Any] = {"synthetic": _profile(config, synthetic, steps, batch_size)}
+    if datasets:
+        from services.recorder.dabi import DabiDataset
+
+        real = DabiDataset(datasets, config.chunk_size, tuple(config.image_size), range(10))
+        profiles["dataset"] = {"folders": [str(d) for d in datasets], "samples": len(real),
+                               **_profile(config, real, steps, batch_size)}  # fmt: skip
+    return profiles
+
+
+def _random_embeddings(tasks: list[str], dim: int) -> dict[str, np.ndarray]:
+    vectors = np.random.default_rng(0).normal(size=(len(tasks), dim)).astype(np.float32)
+    vectors /= np.linalg.norm(vectors, axis=1, keepdims=True)
+    return dict(zip(tasks, vectors, strict=True))
+
+
+def _profile(config: Any, dataset: Any, steps: int, batch_size: int) -> dict[str, float]:
+    from services.policy.modeling.act import BiVLAModel
+    from services.policy.processing import compute_stats
+    from services.policy.profile import profile_steps, random_fetch
+    from services.policy.train_config import TrainConfig
+    from services.policy.training import make_optimizer
+
+    fetch = random_fetch(dataset, batch_size)
+    stats = compute_stats(fetch(0))
+    tasks = getattr(dataset, "tasks", None) or sorted({e.task for e in dataset.episodes})
+    emb = _random_embeddings(tasks, config.text_dim) if config.text_dim else None
+    model = BiVLAModel(config)
+    train = TrainConfig(batch_size=batch_size)
+    return profile_steps(model, make_optimizer(model, train), fetch, stats, emb, train, steps)
