@@ -58,6 +58,7 @@ services:
       BIVLA_ZENOH_MODE: client
       BIVLA_ZENOH_CONNECT: tcp/router:7447
       BIVLA_ZENOH_CONNECT_TIMEOUT_MS: '-1'
+      BIVLA_POLICY_CACHE: /data/policy-cache
     depends_on:
       router:
         condition: service_started

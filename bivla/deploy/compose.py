@@ -51,6 +51,9 @@ def _service(spec: ServiceSpec) -> dict[str, Any]:
         # the port on 127.0.0.1 only. The token comes from .env (see .env.example).
         env["BIVLA_GATEWAY_HOST"] = "0.0.0.0"
         env["BIVLA_GATEWAY_TOKEN"] = "${BIVLA_GATEWAY_TOKEN:?set BIVLA_GATEWAY_TOKEN in .env}"
+    if spec.name == "policy":
+        # The OpenVINO export of the checkpoint (made on first load) outlives the container.
+        env["BIVLA_POLICY_CACHE"] = f"{CONTAINER_DATA}/policy-cache"
     if spec.ports:
         service["ports"] = list(spec.ports)
     return service

@@ -45,8 +45,9 @@ def serve(args: argparse.Namespace) -> int:
         runtime=args.runtime,
     )
     policy = Policy.load(
-        settings.checkpoint, settings.torch_device(), settings.threads, settings.runtime
-    )
+        settings.checkpoint, settings.torch_device(), settings.threads, settings.runtime,
+        settings.cache,
+    )  # fmt: skip
     server = ChunkServer(policy)
     warm_ms = server.warm_up()
     log.info(

@@ -19,6 +19,8 @@ class PolicySettings(BaseSettings):
             machines).
         runtime: ``auto`` (OpenVINO on CPU, torch on CUDA; torch with a warning when the
             export fails), ``openvino`` (or fail) or ``torch`` (the reference).
+        cache: folder of the OpenVINO exports (default ``$XDG_CACHE_HOME/bivla/policy`` or
+            ``~/.cache/bivla/policy``).
         instance: replica id in ``bivla/alive/policy/<instance>`` (default: random).
     """
 
@@ -28,6 +30,7 @@ class PolicySettings(BaseSettings):
     device: Literal["auto", "cpu", "cuda"] = "auto"
     threads: int = Field(1, ge=1, le=64)
     runtime: Literal["auto", "openvino", "torch"] = "auto"
+    cache: Path | None = None
     instance: str | None = None
 
     def torch_device(self) -> str:
