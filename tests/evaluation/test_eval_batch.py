@@ -117,7 +117,8 @@ def test_stop_wakes_a_slot_waiting_for_the_others() -> None:
 
 @pytest.mark.slow
 def test_side_by_side_trials_are_the_same_run_to_run() -> None:
-    """The shipped checkpoint, 4 short trials on 2 slots, twice: the same trials each time."""
+    """The shipped checkpoint, 4 short trials on 2 slots, twice: the same trials each time,
+    and the same as one at a time."""
     from services.policy.inference import Policy
 
     policy = Policy.load(ROOT / "checkpoints" / "bi-vla-default")
@@ -133,3 +134,11 @@ def test_side_by_side_trials_are_the_same_run_to_run() -> None:
         runs.append(sorted((r.seed, r.condition, r.joints.follower[-1]) for r in results))
         assert shared.batches[:3] == [2, 2, 2]
     assert len(runs[0]) == 4 and runs[0] == runs[1]
+    # and each trial is the one it would be alone: a batch's rows do not depend on each other
+    alone = make_runner(policy)
+    try:
+        single = sorted((r.seed, r.condition, r.joints.follower[-1])
+                        for r in map(alone.run, specs))  # fmt: skip
+    finally:
+        alone.close()
+    assert single == runs[0]
