@@ -72,7 +72,9 @@ def test_timer_counts_late_ticks_and_overruns() -> None:
     stats = timer.stats()
     assert stats.overruns >= 1
     expected = stall / 1e-3  # ticks due during the stall, each later than 0.5 ms
-    assert expected - 2 <= stats.longest_miss_run <= expected + 3
+    # Not caught up would be a run to the end (~49 ticks); a loaded machine adds a few late
+    # ticks of its own (8 for a 4.1 ms stall was seen with two test runs side by side).
+    assert expected - 2 <= stats.longest_miss_run <= expected + 12
     assert stats.lateness_max_us > 3000
 
 
