@@ -117,12 +117,13 @@ class OpenVinoRuntime:
 
 
 def check_equivalence(runtime: Runtime, reference: Runtime, model: BiVLAModel) -> float:
-    """Max |difference| between two runtimes on a fixed random batch of 2.
+    """Max |difference| between two runtimes on a fixed random input (batch 1, the size a
+    policy server compiles anyway).
 
     Raises:
         ExportMismatch: the difference exceeds :data:`EQUIVALENCE_TOL`.
     """
-    inputs = [t.numpy() for t in example_inputs(model.config, batch=2, seed=1)]
+    inputs = [t.numpy() for t in example_inputs(model.config, batch=1, seed=1)]
     text = inputs[2] if len(inputs) > 2 else None
     diff = float(np.abs(runtime.run(*inputs[:2], text) - reference.run(*inputs[:2], text)).max())
     if not diff <= EQUIVALENCE_TOL:
