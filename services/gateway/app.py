@@ -12,6 +12,7 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.staticfiles import StaticFiles
+from fastapi_offline import FastAPIOffline
 
 from bivla import __version__
 from bivla.bus import BusSettings, Presence, open_session
@@ -94,7 +95,9 @@ async def _gateway_error(request: Request, exc: Exception) -> AsciiJSONResponse:
 def create_app(settings: GatewaySettings, bus: BusSettings) -> FastAPI:
     """The gateway app; its lifespan opens a session with ``bus`` and closes it at shutdown."""
     context = Context(settings)
-    app = FastAPI(
+    # The API docs (/docs, /redoc) from assets packaged with fastapi-offline: FastAPI's own
+    # pages load them from a CDN, and were blank on an offline machine.
+    app = FastAPIOffline(
         title="bivla gateway",
         version=__version__,
         description=DESCRIPTION,

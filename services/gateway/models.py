@@ -7,7 +7,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from bivla.messages import Event, JointSample, RobotStatus
-from services.gateway.catalog import check_task, check_text
+from services.gateway.catalog import MAX_TEXT, check_task, check_text
 
 _STRICT = ConfigDict(extra="forbid")
 SEED_MAX = 2**31 - 1
@@ -19,7 +19,7 @@ class InstructionIn(BaseModel):
     model_config = ConfigDict(
         extra="forbid", json_schema_extra={"examples": [{"text": "put ball upward"}]}
     )
-    text: str = Field(description="1..200 printable characters", max_length=1000)
+    text: str = Field(description=f"1..{MAX_TEXT} printable characters", max_length=MAX_TEXT)
     robot: str | None = Field(None, description="robot id; default: the gateway's first robot")
 
     @field_validator("text")
@@ -53,7 +53,7 @@ class EpisodeIn(BaseModel):
     mode: Literal["teleop", "autonomous"] = "teleop"
     robot: str | None = Field(None, max_length=64)
     instruction: str | None = Field(
-        None, max_length=1000, description="instruction for this episode (embedded first)"
+        None, max_length=MAX_TEXT, description="instruction for this episode (embedded first)"
     )
 
     @field_validator("instruction")

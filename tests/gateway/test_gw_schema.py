@@ -129,6 +129,20 @@ def test_reads_stay_open(world) -> None:
     assert ControlAction.STATUS in [action for action, _ in robot.requests]
 
 
+@pytest.mark.parametrize("page", ["/docs", "/redoc"])
+def test_the_api_docs_load_their_assets_from_the_gateway(world, page: str) -> None:
+    """Offline, a page that loads Swagger UI or ReDoc from a CDN is blank: every script and
+    style sheet of the docs pages comes from the gateway itself."""
+    url, _ = world
+    html = httpx.get(f"{url}{page}", timeout=10).text
+    assets = re.findall(r'(?:src|href)="([^"]+\.(?:js|css))"', html)
+    assert assets, html[:300]
+    for asset in assets:
+        assert asset.startswith("/"), f"{page} loads {asset} from elsewhere"
+        reply = httpx.get(f"{url}{asset}", timeout=10)
+        assert reply.status_code == 200 and len(reply.content) > 10_000, asset
+
+
 def test_cors_is_off_unless_configured(world) -> None:
     url, _ = world
     reply = httpx.options(
