@@ -144,6 +144,7 @@ class _SlotPolicy:
         self.shared, self.slot = shared, slot
         self.encoder = shared.encoder
         self.config = shared.config
+        self.runtime = getattr(shared.policy, "runtime", None)
 
     def predict(self, observation: Observation) -> ActionChunk:
         return self.shared.predict(observation, self.slot)

@@ -164,6 +164,7 @@ def evaluate(config: EvalConfig, say: Callable[[str], None] | None = None) -> di
 
     pool = run_trials(job, specs, config.workers, on_result)
     _say_problems(pool, len(specs), say)
+    settings["runtime_used"] = sorted({r.runtime for r in pool.results if r.runtime})
     report = build_report(ReportInputs(
         policy=info, task=config.task, conditions=list(instructions), instructions=instructions,
         instruction_swap=config.instruction_swap, settings=settings,

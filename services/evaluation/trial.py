@@ -103,6 +103,8 @@ class TrialResult:
         policy_errors: chunk requests the policy refused. final_ball_xy: where the ball to
             move lay at the end, m. in_target_of: conditions whose target holds it then.
         video: the mp4 written, or ``None``. joints: downsampled joint angles (plots).
+        runtime: the inference runtime that answered its chunks (``openvino``, ``torch``; ""
+            for a policy without one, e.g. the replay policy).
     """
 
     condition: str
@@ -119,6 +121,7 @@ class TrialResult:
     in_target_of: list[str] = field(default_factory=list)
     video: str | None = None
     joints: Trajectory | None = None
+    runtime: str = ""
 
     def to_json(self, with_joints: bool = False) -> dict[str, Any]:
         data = {k: v for k, v in dataclasses.asdict(self).items() if k != "joints"}
@@ -356,6 +359,7 @@ class TrialRunner:
             watchdog=summary["watchdog"], fault=summary["fault"],
             policy_errors=self.link.errors - errors, final_ball_xy=ball_xy, in_target_of=inside,
             joints=self.recorder.trajectory,
+            runtime=getattr(getattr(self.policy, "runtime", None), "name", ""),
         )  # fmt: skip
 
     def reset(self, spec: TrialSpec) -> None:
