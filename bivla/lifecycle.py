@@ -1,12 +1,18 @@
-"""Clean shutdown on SIGINT/SIGTERM, shared by every service's main."""
+"""Clean shutdown on SIGINT/SIGTERM, shared by every service's main: the stop event, start-up
+work that a signal can cut short, and a teardown that stays within the 2 s exit budget."""
 
 from __future__ import annotations
 
 import contextlib
+import gc
 import signal
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from types import FrameType
+from typing import TypeVar
+
+T = TypeVar("T")
+START_POLL_S = 0.05
 
 
 @contextlib.contextmanager
@@ -31,3 +37,44 @@ def shutdown_on_signals() -> Iterator[threading.Event]:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def unless_stopped(
+    stop: threading.Event, work: Callable[[], T], name: str = "start-up"
+) -> T | None:
+    """``work()``'s result, or ``None`` within :data:`START_POLL_S` s of ``stop`` being set.
+
+    For start-up work that takes seconds in native code (loading a model, exporting it), where
+    the main thread would only see a signal once the call returned: the work runs on a daemon
+    thread while the main thread waits. A stopped work is left running; it dies with the
+    process, so it must not hold anything that needs closing (a session, a half-renamed file).
+
+    Raises:
+        Whatever ``work`` raised (re-raised in the caller's thread).
+    """
+    done = threading.Event()
+    outcome: list[T] = []
+    failure: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            outcome.append(work())
+        except BaseException as exc:  # relayed to the caller, whatever it is
+            failure.append(exc)
+        finally:
+            done.set()
+
+    threading.Thread(target=run, name=name, daemon=True).start()
+    while not done.wait(START_POLL_S):
+        if stop.is_set():
+            return None
+    if failure:
+        raise failure[0]
+    return outcome[0]
+
+
+def skip_final_collection() -> None:
+    """Freeze the heap once all work is done: with torch loaded, the garbage collections of
+    interpreter teardown took 1-3 s on a busy 2-core machine (0.4 s frozen), which broke the
+    2 s exit budget. Finalisers and atexit handlers still run."""
+    gc.freeze()

@@ -99,24 +99,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def serve_command(args: argparse.Namespace) -> int:
-    from bivla.lifecycle import shutdown_on_signals
+    from bivla.lifecycle import shutdown_on_signals, skip_final_collection
     from services.language.main import serve
 
     settings = language_settings_from(args)
     bus = bus_settings_from(args)
     with shutdown_on_signals() as stop:
         serve(settings, bus, stop)
-    _skip_final_collection()
+    skip_final_collection()
     return 0
-
-
-def _skip_final_collection() -> None:
-    """Freeze the heap once all work is done: with torch and transformers loaded, the garbage
-    collections of interpreter teardown took 1-3 s on a busy 2-core machine (0.4 s frozen),
-    which broke the 2 s exit budget. Finalisers and atexit handlers still run."""
-    import gc
-
-    gc.freeze()
 
 
 def _embed_locally(args: argparse.Namespace, texts: list[str]) -> dict[str, Any]:

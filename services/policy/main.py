@@ -8,14 +8,20 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import threading
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from bivla import keys
-from bivla.bus import Presence, Service, open_session
+from bivla.bus import BusSettings, Presence, Service, open_session
 from bivla.cli.bus_args import add_bus_arguments, bus_settings_from
-from bivla.lifecycle import shutdown_on_signals
+from bivla.lifecycle import shutdown_on_signals, skip_final_collection, unless_stopped
 from bivla.messages import Observation
 from bivla.settings import load_settings
+
+if TYPE_CHECKING:
+    from services.policy.server import ChunkServer
+    from services.policy.settings import PolicySettings
 
 log = logging.getLogger("bivla.policy")
 
@@ -32,8 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def serve(args: argparse.Namespace) -> int:
-    from services.policy.inference import Policy
-    from services.policy.server import ChunkServer
+    """Load and warm up (a signal cuts this short too), then serve until SIGINT/SIGTERM."""
     from services.policy.settings import PolicySettings
 
     settings = load_settings(
@@ -44,6 +49,22 @@ def serve(args: argparse.Namespace) -> int:
         instance=args.instance,
         runtime=args.runtime,
     )
+    with shutdown_on_signals() as stop:
+        log.info("loading checkpoint %s (runtime %s)", settings.checkpoint, settings.runtime)
+        server = unless_stopped(stop, lambda: _warm_server(settings), "policy-load")
+        if server is not None:
+            _answer_until(stop, server, settings, bus_settings_from(args))
+        else:
+            log.info("stopped during start-up")
+    skip_final_collection()
+    return 0
+
+
+def _warm_server(settings: PolicySettings) -> ChunkServer:
+    """The checkpoint loaded on its runtime (exported on first use: seconds) and warmed up."""
+    from services.policy.inference import Policy
+    from services.policy.server import ChunkServer
+
     policy = Policy.load(
         settings.checkpoint, settings.torch_device(), settings.threads, settings.runtime
     )
@@ -58,14 +79,19 @@ def serve(args: argparse.Namespace) -> int:
         policy.runtime.name,
         warm_ms,
     )
-    with shutdown_on_signals() as stop, open_session(bus_settings_from(args)) as session:
+    return server
+
+
+def _answer_until(
+    stop: threading.Event, server: ChunkServer, settings: PolicySettings, bus: BusSettings
+) -> None:
+    with open_session(bus) as session:
         with (
             Service(session, keys.POLICY_CHUNK, Observation, server, workers=1),
             Presence(session, "policy", settings.instance) as presence,
         ):
             while not stop.wait(0.5):
                 presence.beat()
-    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
