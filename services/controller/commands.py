@@ -14,6 +14,7 @@ from concurrent.futures import Future
 from dataclasses import dataclass
 from typing import Any
 
+from bivla.errors import RequestError
 from bivla.messages import ControlAction, ControlRequest
 
 
@@ -30,13 +31,29 @@ class CommandQueue:
     def __init__(self) -> None:
         self._pending: collections.deque[Command] = collections.deque()
         self._lock = threading.Lock()
+        self._refusal: str | None = None
 
     def submit(self, action: ControlAction, request: ControlRequest) -> Future:
-        """Queue a command; the future gets what the loop's executor returned or raised."""
+        """Queue a command; the future gets what the loop's executor returned or raised (a
+        :class:`RequestError` with code ``unavailable`` once the queue is closed)."""
         future: Future = Future()
         with self._lock:
-            self._pending.append(Command(action, request, future))
+            if self._refusal is None:
+                self._pending.append(Command(action, request, future))
+                return future
+        future.set_exception(RequestError(self._refusal, code="unavailable"))
         return future
+
+    def close(self, reason: str) -> None:
+        """The loop drains no more: refuse the queued commands and every later one with
+        ``reason`` at once (their requesters would otherwise wait out their timeout)."""
+        with self._lock:
+            self._refusal = reason
+            batch = list(self._pending)
+            self._pending.clear()
+        for command in batch:
+            if command.future.set_running_or_notify_cancel():
+                command.future.set_exception(RequestError(reason, code="unavailable"))
 
     def drain(self, execute: Callable[[ControlAction, ControlRequest], Any]) -> int:
         """Run every queued command through ``execute`` (on the calling thread); returns how

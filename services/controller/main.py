@@ -73,7 +73,10 @@ def serve(args: argparse.Namespace) -> int:
                 Presence(session, "robot", settings.robot) as presence,
             ):
                 log.info("robot %s up (%s clock)", settings.robot, settings.clock)
-                robot.run(stop, progress=_heartbeat(presence, streamer))
+                try:
+                    robot.run(stop, progress=_heartbeat(presence, streamer))
+                finally:
+                    robot.refuse_commands()  # before the control workers are joined
         finally:
             robot.close()
             policy.close()

@@ -150,6 +150,11 @@ class Robot(RobotCommands):
         """Queue a control command for the loop thread; returns a future of RobotStatus."""
         return self.commands.submit(action, request)
 
+    def refuse_commands(self) -> None:
+        """Once the loop has stopped for good: queued and later commands are refused at once
+        (``unavailable``), so no control request waits for a loop that will not run."""
+        self.commands.close("the robot is shutting down")
+
     def status_snapshot(self) -> RobotStatus:
         """The status as of the last tick (safe from any thread)."""
         return self._status  # type: ignore[return-value]
