@@ -5,7 +5,9 @@ Topic = the key expression, ``log_time`` = receive time, ``publish_time`` = the 
 ``bivla-msgpack``, the message type in the channel metadata). A log is written as
 ``<id>.mcap.part`` and renamed to ``<id>.mcap`` once the episode ended, or to
 ``<id>.incomplete.mcap`` when the recorder stops mid-episode; a ``.part`` left by a crash is
-still readable up to its last complete chunk.
+still readable up to its last complete chunk. :meth:`EpisodeLog.sync` ends the open chunk and
+fsyncs, so what was written before it survives a crash (the recorder syncs on the episode's end
+event: a finished episode is never lost).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from mcap.reader import StreamReader, make_reader
 from mcap.records import Channel, Message
 from mcap.writer import CompressionType, Writer
 
-from services.recorder.storage import storage_errors
+from services.recorder.storage import fsync_dir, storage_errors
 
 MESSAGE_ENCODING = "bivla-msgpack"
 PART = ".mcap.part"
@@ -87,6 +89,13 @@ class EpisodeLog:
             self._writer.add_message(channel, log_time, payload, publish_time, self.count)
             self.count += 1
 
+    def sync(self) -> None:
+        """Write the open chunk out and fsync the file: every message written so far is then
+        readable from the ``.part`` after a crash (costs one small chunk and an fsync, ~ms)."""
+        with storage_errors(self.path):
+            self._writer.flush()
+            os.fsync(self._file.fileno())
+
     def close(self, complete: bool, outcome: str | None = None) -> Path:
         """Finish the file (summary, footer), fsync and rename it; returns the final path.
         ``outcome`` is stored as metadata ``episode_end`` (read back by :func:`log_outcome`)."""
@@ -98,6 +107,7 @@ class EpisodeLog:
             os.fsync(self._file.fileno())
             self._file.close()
             os.replace(self.path, final)
+            fsync_dir(final.parent)
         return final
 
     def abandon(self) -> None:

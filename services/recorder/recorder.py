@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bivla.codec import encode
-from bivla.messages import Event, Frame, JointSample, Message, RecorderStatus
+from bivla.messages import Event, EventKind, Frame, JointSample, Message, RecorderStatus
 from services.recorder import rawlog
 from services.recorder.background import BackgroundWriter
 from services.recorder.dataset_writer import DatasetWriter
@@ -101,6 +101,20 @@ class Recorder:
                 self._fail(episode_id, entry, exc)
                 return
             entry.buffer.add(message, self._clock())
+            if isinstance(message, Event) and message.kind == EventKind.EPISODE_ENDED:
+                self._make_durable(episode_id, entry)
+
+    def _make_durable(self, episode_id: str, entry: OpenEpisode) -> None:
+        """Sync the log on the episode's end event: from here a crash cannot lose the episode
+        (start-up recovery rebuilds it from the ``.part``); the grace period only waits for
+        stragglers."""
+        try:
+            entry.log.sync()
+        except StorageError as exc:
+            self._fail(episode_id, entry, exc)
+            return
+        log.info("episode %s ended (%s): its raw log is on disk", episode_id,
+                 entry.buffer.info.outcome)  # fmt: skip
 
     def _log_outside(
         self, key: str, message: Message, received_at: float, payload: bytes = b""

@@ -3,8 +3,10 @@
 * ``<id>.mcap`` (episode ended, log complete) whose episode is not in the dataset: the
   recorder died while writing the dataset; the episode is rebuilt from the log.
 * ``<id>.mcap.part`` (recorder killed while the episode ran): if the log holds the episode's
-  end event the episode is recovered (log rewritten complete, then rebuilt); otherwise it is
-  discarded with a log line and renamed ``<id>.mcap.discarded`` (kept for forensics).
+  end event (synced to disk as soon as it arrives) the episode is recovered (log rewritten
+  complete, then rebuilt); otherwise it is discarded with a log line and renamed
+  ``<id>.mcap.discarded`` (kept for forensics). Never half-written: a kill during recovery
+  leaves the ``.part`` as it was.
 """
 
 from __future__ import annotations
@@ -20,10 +22,12 @@ from bivla.errors import DecodeError
 from bivla.messages import Event, Frame, JointSample
 from services.recorder import rawlog
 from services.recorder.episode import EpisodeBuffer, EpisodeInfo
-from services.recorder.storage import storage_errors
+from services.recorder.storage import fsync_dir, storage_errors
 
 log = logging.getLogger(__name__)
 DISCARDED = ".mcap.discarded"
+STAGING = ".recovering"
+"""Sub-folder of the raw logs where a recovered log is rebuilt before it is renamed."""
 
 
 def episode_id_of(messages: list[rawlog.LoggedMessage]) -> str | None:
@@ -61,11 +65,23 @@ class Recovered:
     discarded: list[Path]
 
 
-def _rewrite_complete(folder: Path, buffer: EpisodeBuffer, messages, compression: str) -> None:
-    out = rawlog.EpisodeLog(folder, buffer.info.episode_id, compression)
+def _rewrite_complete(folder: Path, part: Path, buffer: EpisodeBuffer, messages, compression: str
+                      ) -> None:  # fmt: skip
+    """Write ``messages`` as the complete ``<id>.mcap`` beside ``part``, then delete ``part``.
+
+    The new log is built in :data:`STAGING` and renamed into place, so a crash at any moment
+    leaves either the untouched ``.part`` (recovered again at the next start) or the complete
+    log; both at once only repeat this rewrite.
+    """
+    staging = folder / STAGING
+    out = rawlog.EpisodeLog(staging, buffer.info.episode_id, compression)
     for m in messages:
         out.write(m.topic, m.message_type, m.payload, m.log_time, m.publish_time)
-    out.close(complete=True, outcome=buffer.info.outcome)
+    done = out.close(complete=True, outcome=buffer.info.outcome)
+    with storage_errors(part):
+        os.replace(done, folder / done.name)
+        fsync_dir(folder)
+        part.unlink()
 
 
 def _settle_partial(folder: Path, path: Path, compression: str) -> Path | None:
@@ -75,7 +91,7 @@ def _settle_partial(folder: Path, path: Path, compression: str) -> Path | None:
     buffer = buffer_from_log(messages)
     if buffer is not None and buffer.ended:
         log.warning("recovering episode %s from its partial log %s", buffer.info.episode_id, path)
-        _rewrite_complete(folder, buffer, messages, compression)  # replaces the .part
+        _rewrite_complete(folder, path, buffer, messages, compression)
         return None
     target = path.with_name(path.name[: -len(rawlog.PART)] + DISCARDED)
     with storage_errors(path):

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from rec_synthetic import episode_stream
 
+from bivla import keys
 from bivla.codec import decode, encode
 from services.recorder import rawlog
 
@@ -50,3 +51,20 @@ def test_an_incomplete_log_is_still_a_valid_file(tmp_path: Path) -> None:
     assert path.name == "stopped.incomplete.mcap"
     messages, complete = rawlog.read_log(path)
     assert complete and len(messages) == len(sent)
+
+
+def test_sync_puts_every_message_so_far_in_the_file(tmp_path: Path) -> None:
+    log = rawlog.EpisodeLog(tmp_path, "synced")  # 256 KiB chunks: nothing flushed by size
+    sent = []
+    for n, (key, message) in enumerate(episode_stream("synced", 1000, 100)):
+        log.write(key, message.TYPE, encode(message), n, n)
+        sent.append(message)
+    assert rawlog.read_log(log.path)[0] == [], "the open chunk is still in memory"
+    log.sync()
+    killed = tmp_path / "killed.mcap.part"
+    killed.write_bytes(log.path.read_bytes())  # what a SIGKILL now would leave
+    messages, complete = rawlog.read_log(killed)
+    assert not complete and [decode(m.payload) for m in messages] == sent
+    log.write(keys.joints(), "joint_sample", encode(sent[1]), 10**6, 10**6)  # writing goes on
+    messages, complete = rawlog.read_log(log.close(complete=True))
+    assert complete and len(messages) == len(sent) + 1

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import shutil
 import time
 from pathlib import Path
 
@@ -10,7 +11,7 @@ import pytest
 from rec_synthetic import episode_stream, joint
 
 from bivla.codec import encode
-from services.recorder import rawlog
+from services.recorder import rawlog, recovery
 from services.recorder.dataset import Dataset
 from services.recorder.errors import StorageError
 from services.recorder.recorder import Recorder
@@ -126,3 +127,54 @@ def test_an_unwritable_root_fails_at_start(tmp_path: Path) -> None:
     (tmp_path / "root").write_text("a file, not a folder")
     with pytest.raises(StorageError, match="cannot write"):
         Recorder(settings(tmp_path / "root"))
+
+
+def _killed_copy(root: Path, to: Path) -> Path:
+    """What a SIGKILL of the recorder now would leave on disk: the files as they are."""
+    shutil.copytree(root, to)
+    return to
+
+
+def test_an_episode_is_durable_as_soon_as_its_end_event_arrives(tmp_path: Path) -> None:
+    clock = Clock()
+    recorder = Recorder(settings(tmp_path / "live"), clock)  # 256 KiB chunks, 0.2 s grace
+    sent = feed(recorder, "ended", 1000, 200)
+    killed = _killed_copy(tmp_path / "live", tmp_path / "killed")  # killed within the grace
+    recorder.close()
+    again = Recorder(settings(killed))
+    assert again.background.wait_idle(30)
+    again.close()
+    assert again.episode_ids() == ["ended"]
+    messages, complete = rawlog.read_log(killed / "raw/ended.mcap")
+    assert complete and len(messages) == sent
+    assert not (killed / "raw/ended.mcap.part").exists() and validate(killed / "dataset").ok
+
+
+class Crash(Exception):
+    """Stands for a SIGKILL at one point of the code."""
+
+
+def test_a_crash_while_a_partial_log_is_recovered_leaves_it_recoverable(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    killed = tmp_path / "killed"
+    log = rawlog.EpisodeLog(killed / "raw", "ended")
+    stream = list(episode_stream("ended", 1000, 200))
+    for n, (key, message) in enumerate(stream):
+        log.write(key, message.TYPE, encode(message), n, n)
+    log.sync()  # the end event is on disk, the recorder died in the grace period
+    part, sent = log.path, len(stream)
+    before = part.read_bytes()
+
+    def crash(self, complete: bool, outcome: str | None = None) -> Path:
+        raise Crash
+
+    with monkeypatch.context() as patch:
+        patch.setattr(rawlog.EpisodeLog, "close", crash)  # dies before the rebuilt log is done
+        with pytest.raises(Crash):
+            recovery.recover(killed / "raw", [])
+    assert part.read_bytes() == before, "the partial log was changed before its copy was whole"
+    found = recovery.recover(killed / "raw", [])
+    assert [b.info.episode_id for b in found.to_write] == ["ended"] and not part.exists()
+    messages, complete = rawlog.read_log(killed / "raw/ended.mcap")
+    assert complete and len(messages) == sent
