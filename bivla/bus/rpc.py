@@ -16,6 +16,10 @@ from bivla.messages import ErrorReply, Message, fit_text
 log = logging.getLogger(__name__)
 
 
+ZENOH_TIMEOUT = b"Timeout"
+"""The error reply Zenoh itself sends when a matching queryable did not answer in time (its
+process stopped or hung): no reply, not the service's refusal."""
+
 Handler = Callable[[Message, str], Message]
 """``handler(request, key) -> reply``: ``key`` is the concrete key that was queried."""
 
@@ -139,11 +143,15 @@ def request(
     """
     payload = None if message is None else encode(message)
     replies = session.get(key, payload=payload, timeout=timeout)
+    no_reply = NoReplyError(f"no reply from {key} within {timeout:g} s: is its service running?")
     for reply in replies:
         if reply.ok is not None:
             return decode(reply.ok.payload.to_bytes(), reply_type)
-        raise _remote_error(key, reply.err.payload.to_bytes())
-    raise NoReplyError(f"no reply from {key} within {timeout:g} s: is its service running?")
+        error = reply.err.payload.to_bytes()
+        if error == ZENOH_TIMEOUT:
+            raise no_reply  # a queryable is declared but its process did not answer (hung)
+        raise _remote_error(key, error)
+    raise no_reply
 
 
 def _remote_error(key: str, payload: bytes) -> RemoteError:

@@ -28,6 +28,7 @@ from bivla.errors import BusError, NoReplyError, RemoteError
 from bivla.messages import (
     EmbedReply,
     EmbedRequest,
+    Empty,
     ErrorReply,
     Event,
     Frame,
@@ -133,6 +134,23 @@ def test_a_queryable_answers_and_refuses_with_reasons(bus: BusSettings) -> None:
 def test_a_query_nobody_serves_times_out_clearly(bus: BusSettings) -> None:
     with open_session(bus) as client, pytest.raises(NoReplyError, match="is its service running"):
         request(client, keys.POLICY_CHUNK, None, EmbedReply, timeout=0.3)
+
+
+def test_a_queryable_that_does_not_answer_in_time_is_no_reply_not_a_remote_error(
+    bus: BusSettings,
+) -> None:
+    """A hung server (stopped, deadlocked) keeps its queryable: Zenoh itself then answers the
+    query with a timeout error, which must read as "no reply", not as the server's refusal."""
+    held = []
+    with open_session(bus) as server, open_session(bus) as client:
+        queryable = server.declare_queryable("bivla/test/hung", held.append)
+        time.sleep(0.3)
+        try:
+            with pytest.raises(NoReplyError, match=r"no reply from bivla/test/hung within 0\.5 s"):
+                request(client, "bivla/test/hung", None, Empty, timeout=0.5)
+        finally:
+            held.clear()
+            queryable.undeclare()
 
 
 def test_liveliness_token_appears_and_disappears_with_its_session(bus: BusSettings) -> None:
