@@ -10,13 +10,35 @@ from fastapi import Request
 from fastapi.encoders import jsonable_encoder
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
-from pydantic import BaseModel
+from pydantic import BaseModel, ConfigDict
 
 
 class ErrorOut(BaseModel):
     detail: str
     service: str | None = None
 
+
+class FieldErrorOut(BaseModel):
+    """One field that failed validation (FastAPI's form; ``input`` and ``ctx`` may follow)."""
+
+    model_config = ConfigDict(extra="allow")
+    loc: list[str | int]
+    msg: str
+    type: str
+
+
+class UnprocessableOut(BaseModel):
+    """A 422: a refused value says why in words (``detail`` text, e.g. an unknown robot or a
+    scene the robot refused); a request that failed validation lists its fields."""
+
+    detail: str | list[FieldErrorOut]
+
+
+UNPROCESSABLE: dict[int | str, dict[str, Any]] = {
+    422: {"model": UnprocessableOut, "description": "a bad value (named) or invalid fields"},
+}
+"""For every endpoint that takes a robot id or a body (FastAPI's own 422 documents only the
+list form)."""
 
 ERRORS: dict[int | str, dict[str, Any]] = {
     401: {"model": ErrorOut, "description": "missing or wrong bearer token"},
@@ -25,6 +47,7 @@ ERRORS: dict[int | str, dict[str, Any]] = {
     413: {"model": ErrorOut, "description": "request body too large"},
     415: {"model": ErrorOut, "description": "the body is not application/json"},
     503: {"model": ErrorOut, "description": "a needed service is not reachable (named)"},
+    **UNPROCESSABLE,
 }
 
 

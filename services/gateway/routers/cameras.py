@@ -15,6 +15,7 @@ from bivla.keys import CAMERAS
 from services.gateway.deps import Context, ContextDep
 from services.gateway.errors import BadRemoteReply, ServiceUnavailable
 from services.gateway.imaging import jpeg_of
+from services.gateway.responses import UNPROCESSABLE
 
 router = APIRouter(prefix="/cameras", tags=["cameras"])
 Camera = enum.StrEnum("Camera", {name: name for name in CAMERAS})
@@ -26,7 +27,11 @@ RobotQuery = Annotated[str | None, Query(max_length=64, description="robot id")]
     "/{name}.jpg",
     summary="Latest camera frame",
     response_class=Response,
-    responses={200: {"content": {"image/jpeg": {}}}, 503: {"description": "no frame yet"}},
+    responses={
+        200: {"content": {"image/jpeg": {}}},
+        503: {"description": "no frame yet"},
+        **UNPROCESSABLE,
+    },
 )
 async def latest(context: ContextDep, name: Camera, robot: RobotQuery = None) -> Response:
     """The newest JPEG of camera ``name``; 503 until the robot has sent one."""
@@ -73,7 +78,10 @@ async def _mjpeg(
     "/{name}/stream",
     summary="Live camera (MJPEG)",
     response_class=StreamingResponse,
-    responses={200: {"content": {f"multipart/x-mixed-replace; boundary={BOUNDARY}": {}}}},
+    responses={
+        200: {"content": {f"multipart/x-mixed-replace; boundary={BOUNDARY}": {}}},
+        **UNPROCESSABLE,
+    },
 )
 async def stream(
     request: Request, context: ContextDep, name: Camera, robot: RobotQuery = None

@@ -12,11 +12,12 @@ from services.gateway.deps import ContextDep
 from services.gateway.errors import GatewayError
 from services.gateway.models import ServiceOut, StatusOut
 from services.gateway.operations import current_status
+from services.gateway.responses import UNPROCESSABLE
 
 router = APIRouter(tags=["status"])
 
 
-@router.get("/status", response_model=StatusOut, summary="System status")
+@router.get("/status", response_model=StatusOut, responses=UNPROCESSABLE, summary="System status")
 async def get_status(
     context: ContextDep,
     robot: Annotated[str | None, Query(max_length=64, description="robot id")] = None,
