@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import field_validator
+from pydantic import SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 DEFAULT_ROUTER_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -25,6 +26,11 @@ class BusSettings(BaseSettings):
             Docker networks and surprises people on shared LANs.
         connect_timeout_ms: how long opening a session waits for its ``connect`` endpoints, ms
             (-1: forever). Lets a service start before its router.
+        user, password: this session's credentials (Zenoh user/password authentication), for a
+            router started with a users file; both or neither. Unset on loopback development.
+        users_file: routers (and peers) only: a file of ``user:password`` lines; with it every
+            session that joins must authenticate as one of them (others cannot connect, so
+            they reach no key, ``bivla/{robot}/control/*`` included).
     """
 
     model_config = SettingsConfigDict(env_prefix="BIVLA_ZENOH_", extra="forbid")
@@ -34,6 +40,9 @@ class BusSettings(BaseSettings):
     listen: Annotated[list[str], NoDecode] = []
     multicast_scouting: bool = False
     connect_timeout_ms: int = 5000
+    user: str | None = None
+    password: SecretStr | None = None
+    users_file: Path | None = None
 
     @field_validator("connect", "listen", mode="before")
     @classmethod
@@ -57,9 +66,20 @@ class BusSettings(BaseSettings):
             raise ValueError("must be -1 (wait forever) or >= 0 ms")
         return value
 
+    @model_validator(mode="after")
+    def _credentials(self) -> BusSettings:
+        if (self.user is None) != (self.password is None):
+            raise ValueError(
+                "set both BIVLA_ZENOH_USER and BIVLA_ZENOH_PASSWORD (the session's credentials "
+                "for an authenticating router), or neither"
+            )
+        if self.users_file is not None and not self.users_file.is_file():
+            raise ValueError(f"users_file {self.users_file} is not a file of user:password lines")
+        return self
+
     def config_entries(self) -> dict[str, object]:
         """The Zenoh configuration keys this sets, as plain data (what :func:`zenoh_config`
-        inserts; unit-testable without zenoh)."""
+        inserts; unit-testable without zenoh). Holds the password in clear: never log it."""
         entries: dict[str, object] = {
             "mode": self.mode,
             "connect/endpoints": self.connect,
@@ -68,6 +88,11 @@ class BusSettings(BaseSettings):
         }
         if self.listen or self.mode != "client":
             entries["listen/endpoints"] = self.listen
+        if self.user is not None and self.password is not None:
+            entries["transport/auth/usrpwd/user"] = self.user
+            entries["transport/auth/usrpwd/password"] = self.password.get_secret_value()
+        if self.users_file is not None and self.mode != "client":
+            entries["transport/auth/usrpwd/dictionary_file"] = str(self.users_file)
         return entries
 
 

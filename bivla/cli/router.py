@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+from pathlib import Path
 
 from bivla.bus import DEFAULT_ROUTER_ENDPOINT, open_session, router_settings
+from bivla.bus.router import warn_if_open
 from bivla.lifecycle import shutdown_on_signals
+
+USERS_FILE_ENV = "BIVLA_ZENOH_USERS_FILE"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,12 +26,26 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="ENDPOINT",
         help=f"endpoint to listen on (repeatable), default {DEFAULT_ROUTER_ENDPOINT}",
     )
+    add_users_file_argument(parser)
     parser.set_defaults(func=run)
+
+
+def add_users_file_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--users-file",
+        type=Path,
+        default=os.environ.get(USERS_FILE_ENV) or None,
+        metavar="FILE",
+        help="user:password lines: every session must authenticate as one of them (sessions "
+        f"set BIVLA_ZENOH_USER and BIVLA_ZENOH_PASSWORD; env {USERS_FILE_ENV})",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     listen = args.listen or [DEFAULT_ROUTER_ENDPOINT]
-    with shutdown_on_signals() as stop, open_session(router_settings(listen)):
+    settings = router_settings(listen, args.users_file)
+    warn_if_open(settings)
+    with shutdown_on_signals() as stop, open_session(settings):
         print(f"bivla router listening on {', '.join(listen)}", file=sys.stderr, flush=True)
         stop.wait()
     return 0

@@ -9,6 +9,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from bivla.cli.router import add_users_file_argument
 from bivla.deploy.topology import (
     DATA_DIR,
     DEFAULT_CHECKPOINT,
@@ -47,6 +48,15 @@ def add_up_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--timeout", type=float, default=180.0, help="seconds to wait for every service to come up"
     )
+    parser.add_argument(
+        "--listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="another endpoint for the router (repeatable), e.g. tcp/0.0.0.0:7447 to let other "
+        "hosts join; give it --users-file",
+    )
+    add_users_file_argument(parser)
 
 
 def launcher_for(args: argparse.Namespace, out=sys.stdout, only: set[str] | None = None):
@@ -56,7 +66,7 @@ def launcher_for(args: argparse.Namespace, out=sys.stdout, only: set[str] | None
 
     endpoint = f"tcp/127.0.0.1:{args.port}"
     services = [
-        spec if spec.name != "router" else replace(spec, args=("router", "--listen", endpoint))
+        spec if spec.name != "router" else replace(spec, args=_router_args(args, endpoint))
         for spec in topology(args.checkpoint, args.data, args.clock, args.encoder)
         if only is None or spec.name in only
     ]
@@ -71,6 +81,27 @@ def launcher_for(args: argparse.Namespace, out=sys.stdout, only: set[str] | None
     return Launcher(services, env, out, is_up=lambda name: False), endpoint
 
 
+def _router_args(args: argparse.Namespace, endpoint: str) -> tuple[str, ...]:
+    listen = [endpoint, *getattr(args, "listen", [])]
+    users = getattr(args, "users_file", None)
+    return ("router", *(a for e in listen for a in ("--listen", e)),
+            *(("--users-file", str(users)) if users else ()))  # fmt: skip
+
+
+def credentials_problem(args: argparse.Namespace, env: dict[str, str]) -> str | None:
+    """Why the local services could not join an authenticating router (``None``: they can)."""
+    if args.users_file is None:
+        return None
+    if not Path(args.users_file).is_file():
+        return f"no users file at {args.users_file} (one user:password a line)"
+    if not (env.get("BIVLA_ZENOH_USER") and env.get("BIVLA_ZENOH_PASSWORD")):
+        return (
+            "with --users-file, set BIVLA_ZENOH_USER and BIVLA_ZENOH_PASSWORD to one of its "
+            "entries: the local services authenticate with them"
+        )
+    return None
+
+
 def run(args: argparse.Namespace) -> int:
     from bivla.deploy.launcher import running
     from bivla.lifecycle import shutdown_on_signals
@@ -78,6 +109,10 @@ def run(args: argparse.Namespace) -> int:
     if not Path(args.checkpoint).is_dir():
         print(f"bivla up: no policy checkpoint at {args.checkpoint} (see --checkpoint)",
               file=sys.stderr)  # fmt: skip
+        return 2
+    problem = credentials_problem(args, dict(os.environ))
+    if problem is not None:
+        print(f"bivla up: {problem}", file=sys.stderr)
         return 2
     launcher, endpoint = launcher_for(args)
     with shutdown_on_signals() as stop, running(launcher, endpoint, args.timeout):
