@@ -8,6 +8,10 @@ services:
     - --no-multicast-scouting
     - -l
     - tcp/0.0.0.0:7447
+    - --cfg
+    - transport/auth/usrpwd/dictionary_file:"/run/secrets/zenoh_users"
+    secrets:
+    - zenoh_users
     restart: unless-stopped
   language:
     image: bivla:latest
@@ -23,6 +27,8 @@ services:
       BIVLA_ZENOH_MODE: client
       BIVLA_ZENOH_CONNECT: tcp/router:7447
       BIVLA_ZENOH_CONNECT_TIMEOUT_MS: '-1'
+      BIVLA_ZENOH_USER: bivla
+      BIVLA_ZENOH_PASSWORD: ${BIVLA_ZENOH_PASSWORD:?set BIVLA_ZENOH_PASSWORD in .env}
       BIVLA_LANGUAGE_ENCODER: minilm
     depends_on:
       router:
@@ -58,6 +64,8 @@ services:
       BIVLA_ZENOH_MODE: client
       BIVLA_ZENOH_CONNECT: tcp/router:7447
       BIVLA_ZENOH_CONNECT_TIMEOUT_MS: '-1'
+      BIVLA_ZENOH_USER: bivla
+      BIVLA_ZENOH_PASSWORD: ${BIVLA_ZENOH_PASSWORD:?set BIVLA_ZENOH_PASSWORD in .env}
       BIVLA_POLICY_CACHE: /data/policy-cache
     depends_on:
       router:
@@ -91,6 +99,8 @@ services:
       BIVLA_ZENOH_MODE: client
       BIVLA_ZENOH_CONNECT: tcp/router:7447
       BIVLA_ZENOH_CONNECT_TIMEOUT_MS: '-1'
+      BIVLA_ZENOH_USER: bivla
+      BIVLA_ZENOH_PASSWORD: ${BIVLA_ZENOH_PASSWORD:?set BIVLA_ZENOH_PASSWORD in .env}
       BIVLA_ROBOT_CLOCK: realtime
     depends_on:
       router:
@@ -124,6 +134,8 @@ services:
       BIVLA_ZENOH_MODE: client
       BIVLA_ZENOH_CONNECT: tcp/router:7447
       BIVLA_ZENOH_CONNECT_TIMEOUT_MS: '-1'
+      BIVLA_ZENOH_USER: bivla
+      BIVLA_ZENOH_PASSWORD: ${BIVLA_ZENOH_PASSWORD:?set BIVLA_ZENOH_PASSWORD in .env}
       BIVLA_RECORDER_ROOT: /data/recordings
     depends_on:
       router:
@@ -157,6 +169,8 @@ services:
       BIVLA_ZENOH_MODE: client
       BIVLA_ZENOH_CONNECT: tcp/router:7447
       BIVLA_ZENOH_CONNECT_TIMEOUT_MS: '-1'
+      BIVLA_ZENOH_USER: bivla
+      BIVLA_ZENOH_PASSWORD: ${BIVLA_ZENOH_PASSWORD:?set BIVLA_ZENOH_PASSWORD in .env}
       BIVLA_GATEWAY_HOST: 0.0.0.0
       BIVLA_GATEWAY_TOKEN: ${BIVLA_GATEWAY_TOKEN:?set BIVLA_GATEWAY_TOKEN in .env}
     depends_on:
@@ -185,3 +199,6 @@ services:
     - 127.0.0.1:8080:8080
 volumes:
   bivla-data: {}
+secrets:
+  zenoh_users:
+    file: ./zenoh-users.txt

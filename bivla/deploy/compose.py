@@ -15,6 +15,9 @@ from bivla.deploy.topology import (
 IMAGE = "bivla:latest"
 ROUTER_IMAGE = "eclipse/zenoh:1.10.2"
 CONTAINER_DATA = "/data"
+USERS_SECRET = "zenoh_users"
+"""The compose secret holding the router's ``user:password`` lines (file ``zenoh-users.txt``)."""
+ZENOH_USER = "bivla"
 
 
 def _service(spec: ServiceSpec) -> dict[str, Any]:
@@ -22,6 +25,9 @@ def _service(spec: ServiceSpec) -> dict[str, Any]:
         "BIVLA_ZENOH_MODE": "client",
         "BIVLA_ZENOH_CONNECT": f"tcp/router:{ROUTER_PORT}",
         "BIVLA_ZENOH_CONNECT_TIMEOUT_MS": "-1",
+        # the router authenticates every session (zenoh usrpwd): without them nothing joins
+        "BIVLA_ZENOH_USER": ZENOH_USER,
+        "BIVLA_ZENOH_PASSWORD": "${BIVLA_ZENOH_PASSWORD:?set BIVLA_ZENOH_PASSWORD in .env}",
         **{
             k: v.replace(DATA_DIR, CONTAINER_DATA, 1) if v.startswith(DATA_DIR) else v
             for k, v in spec.env.items()
@@ -73,14 +79,22 @@ def compose_yaml() -> str:
 
 
 def compose_document(services: tuple[ServiceSpec, ...] | None = None) -> dict[str, Any]:
-    """The compose file as data: the ``eclipse/zenoh`` router plus every Python service."""
+    """The compose file as data: the ``eclipse/zenoh`` router (authenticating sessions against
+    the ``zenoh-users.txt`` secret) plus every Python service (joining as ``bivla``)."""
     services = services or topology(checkpoint=f"/app/{DEFAULT_CHECKPOINT}")
-    document: dict[str, Any] = {"services": {}, "volumes": {"bivla-data": {}}}
+    document: dict[str, Any] = {
+        "services": {},
+        "volumes": {"bivla-data": {}},
+        "secrets": {USERS_SECRET: {"file": "./zenoh-users.txt"}},
+    }
     for spec in services:
         if spec.name == "router":
+            users = f'transport/auth/usrpwd/dictionary_file:"/run/secrets/{USERS_SECRET}"'
+            listen = f"tcp/0.0.0.0:{ROUTER_PORT}"
             document["services"]["router"] = {
                 "image": ROUTER_IMAGE,
-                "command": ["--no-multicast-scouting", "-l", f"tcp/0.0.0.0:{ROUTER_PORT}"],
+                "command": ["--no-multicast-scouting", "-l", listen, "--cfg", users],
+                "secrets": [USERS_SECRET],
                 "restart": "unless-stopped",
             }
         else:

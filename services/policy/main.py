@@ -10,7 +10,6 @@ import logging
 import sys
 import threading
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 from bivla import keys
 from bivla.bus import BusSettings, Presence, Service, open_session
@@ -18,10 +17,8 @@ from bivla.cli.bus_args import add_bus_arguments, bus_settings_from
 from bivla.lifecycle import shutdown_on_signals, skip_final_collection, unless_stopped
 from bivla.messages import Observation
 from bivla.settings import load_settings
-
-if TYPE_CHECKING:
-    from services.policy.server import ChunkServer
-    from services.policy.settings import PolicySettings
+from services.policy.server import ChunkServer  # numpy only: torch loads with the checkpoint
+from services.policy.settings import PolicySettings
 
 log = logging.getLogger("bivla.policy")
 
@@ -39,8 +36,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def serve(args: argparse.Namespace) -> int:
     """Load and warm up (a signal cuts this short too), then serve until SIGINT/SIGTERM."""
-    from services.policy.settings import PolicySettings
-
     settings = load_settings(
         PolicySettings,
         checkpoint=args.checkpoint,
@@ -63,7 +58,6 @@ def serve(args: argparse.Namespace) -> int:
 def _warm_server(settings: PolicySettings) -> ChunkServer:
     """The checkpoint loaded on its runtime (exported on first use: seconds) and warmed up."""
     from services.policy.inference import Policy
-    from services.policy.server import ChunkServer
 
     policy = Policy.load(
         settings.checkpoint, settings.torch_device(), settings.threads, settings.runtime,

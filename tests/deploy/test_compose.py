@@ -81,3 +81,20 @@ def test_the_image_and_env_example_exist() -> None:
     dockerfile = (ROOT / "Dockerfile").read_text()
     assert "TORCH_VARIANT" in dockerfile and "torch==2.13.0" in dockerfile
     assert "BIVLA_GATEWAY_TOKEN=" in (ROOT / ".env.example").read_text()
+
+
+def test_every_session_authenticates_at_the_router() -> None:
+    """The router takes its users from the ``zenoh_users`` secret; each service joins with a
+    user and the password from .env, so a client without them reaches no key."""
+    doc = document()
+    router = doc["services"]["router"]
+    assert router["secrets"] == ["zenoh_users"]
+    assert doc["secrets"]["zenoh_users"]["file"] == "./zenoh-users.txt"
+    cfg = router["command"][router["command"].index("--cfg") + 1]
+    assert cfg == 'transport/auth/usrpwd/dictionary_file:"/run/secrets/zenoh_users"'
+    for name, service in doc["services"].items():
+        if name == "router":
+            continue
+        env = service["environment"]
+        assert env["BIVLA_ZENOH_USER"] == "bivla", name
+        assert env["BIVLA_ZENOH_PASSWORD"].startswith("${BIVLA_ZENOH_PASSWORD:?"), name
