@@ -33,6 +33,7 @@ from bivla.messages import (
     Frame,
     JointSample,
     Observation,
+    Outcome,
     RobotMode,
 )
 
@@ -197,6 +198,8 @@ def episode_summary(events: list[Event], episode: str) -> dict[str, Any]:
         elif event.kind is EventKind.EPISODE_ENDED:
             summary["outcome"] = event.outcome.value if event.outcome else "unknown"
             summary["duration_s"] = float(event.detail.get("duration", 0.0))
+            if event.outcome is Outcome.FAULT and not summary["fault"]:
+                summary["fault"] = event.reason  # e.g. a hold past hold_timeout_s
     return summary
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from bivla.messages import Event, EventKind
+from bivla.messages import Event, EventKind, Outcome
 from services.evaluation.tally import Rate, tally, tally_by_condition, wilson
 from services.evaluation.trial import TrialResult, episode_summary
 from services.simulator.judge import Judge, SimState
@@ -171,3 +171,20 @@ def test_the_tally_agrees_with_bivla_run() -> None:
     trials = [judged("up", i, s) for i, s in enumerate(SCRIPTS)]
     counted = tally(trials)
     assert summary(trials) == {c: r.rate for c, r in counted.rates.items()}
+
+
+def test_a_fault_without_a_fault_event_keeps_the_episode_ends_reason() -> None:
+    """A hold past hold_timeout_s ends the episode as fault with no FAULT event: its reason
+    is the trial's fault."""
+
+    def event(kind: EventKind, **fields) -> Event:
+        return Event(time=1.0, wall_time=0.0, robot="omx0", kind=kind, episode="e", **fields)
+
+    why = "the follower held for more than 5 s (hold_timeout_s): the policy request failed"
+    ended = event(EventKind.EPISODE_ENDED, outcome=Outcome.FAULT, reason=why,
+                  detail={"duration": 6.0})  # fmt: skip
+    summary = episode_summary([event(EventKind.EPISODE_STARTED), ended], "e")
+    assert (summary["outcome"], summary["fault"]) == ("fault", why)
+    faulted = event(EventKind.FAULT, reason="joint2 out of range")
+    summary = episode_summary([event(EventKind.EPISODE_STARTED), faulted, ended], "e")
+    assert summary["fault"] == "joint2 out of range"  # the FAULT event's own reason wins
