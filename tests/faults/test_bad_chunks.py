@@ -120,9 +120,10 @@ def test_a_good_chunk_after_the_bad_ones_drives_the_robot(world) -> None:
     """The same robot, after every refusal: chunks are taken again (no hold for 0.3 s)."""
     session, fake = world
     fake.reply = _packed()
+    before = fake.queries  # read before the start: a lockstep robot asks at once
     with Events(session) as events:
         mark = autonomous_episode(session, events)
-        before = fake.queries
+        # autonomous only once a chunk was taken: the follower left its hold
         events.first(EventKind.MODE_CHANGED, 10, mark, lambda e: e.mode is RobotMode.AUTONOMOUS)
         assert control(session, "stop").ok
         ended = events.first(EventKind.EPISODE_ENDED, 10, after=mark)
