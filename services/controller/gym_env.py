@@ -8,8 +8,9 @@ robot service, stepped at the policy's 100 Hz.
   Out-of-range values are clamped by the controller's limits, which also fault the episode.
 * observation (LeRobot's keys): ``observation.state`` ``(15,)`` float32, the follower's angle,
   velocity, torque in the same order; ``observation.images.overhead`` and ``.gripper``
-  ``(126, 224, 3)`` uint8 RGB, passed through the robot's JPEG encoding (quality 90), so a policy
-  sees the pixels it sees over the network; ``task``: the condition's instruction.
+  ``(126, 224, 3)`` uint8 RGB (the robot's camera settings, ``BIVLA_ROBOT_CAMERA_*``), passed
+  through the robot's own frame encoding (JPEG, quality 90), so a policy sees the pixels it sees
+  over the network; ``task``: the condition's instruction.
 * reward 1.0 on the step the judge scores a success, else 0; ``terminated`` when the judge ends
   the trial (success, dropped, timeout) or the controller faults; ``info``: ``phases`` (phase
   -> episode s), ``outcome``, ``is_success``, ``fault``.
@@ -29,19 +30,18 @@ import numpy as np
 from gymnasium import spaces
 
 from bivla.joints import N_JOINTS, STATE_DIM
+from bivla.messages import FrameEncoding
 from bivla.messages.robot import MAX_STATE_ABS
 from services.controller.controller import FOLLOWER
+from services.controller.frames import FrameSettings, encode_frame
 from services.controller.looptimer import ClockMode, LoopTimer
 from services.controller.modes import Mode
+from services.controller.robot import SETTLE_TICKS
+from services.controller.robot_settings import RobotSettings
 from services.controller.scene import Scene, load_scene
 
 TICKS_PER_STEP: Final = 10
 """Control ticks (1 ms) per environment step (10 ms, the policy's row period)."""
-SETTLE_TICKS: Final = 100
-"""Ticks the follower holds after a reset before the first step (as the lockstep robot)."""
-IMAGE_SIZE: Final = (126, 224)
-"""(height, width) of the camera images, the robot's default."""
-JPEG_QUALITY: Final = 90
 TEXT_CHARS: Final = string.ascii_letters + string.digits + " .,'-"
 
 
@@ -72,8 +72,9 @@ class BivlaEnv(gym.Env):
             raise ValueError(f"{task} has no condition {condition!r}; {self.task.conditions}")
         self.render_mode = render_mode
         self.config = ControllerConfig()
+        self.frames: FrameSettings = RobotSettings().frame_settings()
         self.action_space = _action_space(self.config)
-        self.observation_space = _observation_space()
+        self.observation_space = _observation_space((self.frames.height, self.frames.width))
         self._timer = LoopTimer(ClockMode.LOCKSTEP)
         self._scene: Scene | None = None
         self._cameras: Any = None
@@ -131,7 +132,7 @@ class BivlaEnv(gym.Env):
         )
         if self._cameras is None or self._cameras.workcell is not scene.workcell:
             self.close()
-            self._cameras = Cameras(scene.workcell, size=IMAGE_SIZE)
+            self._cameras = Cameras(scene.workcell, size=(self.frames.height, self.frames.width))
         for _ in range(SETTLE_TICKS):
             scene.loop.tick()
         scene.controller.set_mode(Mode.AUTONOMOUS)  # the reference starts at the follower
@@ -157,10 +158,12 @@ class BivlaEnv(gym.Env):
         }
 
     def _image(self, camera: str) -> np.ndarray:
-        rgb = self._cameras.render(camera)
-        bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
-        _, jpeg = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
-        return cv2.cvtColor(cv2.imdecode(jpeg, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+        """The camera's view now, as a policy decodes the robot's frame of it."""
+        frame = encode_frame(self._cameras.render(camera), camera, 0.0, 0, None, self.frames)
+        if frame.encoding is not FrameEncoding.JPEG:
+            return np.frombuffer(frame.data, np.uint8).reshape(frame.height, frame.width, 3)
+        bgr = cv2.imdecode(np.frombuffer(frame.data, np.uint8), cv2.IMREAD_COLOR)
+        return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
     def _info(self) -> dict[str, Any]:
         judge, controller = self._judge, self._scene.controller
@@ -184,8 +187,8 @@ def _action_space(config: Any) -> spaces.Box:
     return spaces.Box(low, high, (STATE_DIM,), np.float32)
 
 
-def _observation_space() -> spaces.Dict:
-    image = spaces.Box(0, 255, (*IMAGE_SIZE, 3), np.uint8)
+def _observation_space(image_size: tuple[int, int]) -> spaces.Dict:
+    image = spaces.Box(0, 255, (*image_size, 3), np.uint8)
     return spaces.Dict({
         "observation.state": spaces.Box(-MAX_STATE_ABS, MAX_STATE_ABS, (STATE_DIM,), np.float32),
         "observation.images.overhead": image,

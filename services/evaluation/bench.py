@@ -46,6 +46,7 @@ def measure_mode(
     from services.evaluation.worker import Job
 
     per_condition = max(1, trials // 2)
+    # only plan_trials reads this config: with no videos, nothing is written under ``out``
     config = EvalConfig(checkpoint, task, Path("unused"), trials=per_condition, seed=seed, videos=0)
     specs, _ = plan_trials(config)
     job = Job(str(checkpoint), task, [], runtime=runtime, batch=batch)

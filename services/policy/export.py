@@ -32,7 +32,6 @@ from services.policy.modeling.act import BiVLAModel, PolicyBatch
 
 EXPORT_FORMAT: Final = "bivla-openvino/1"
 MANIFEST, GRAPH = "manifest.json", "model.xml"
-INPUTS: Final = ("state", "images", "text")
 
 
 class ExportError(PolicyError):

@@ -18,7 +18,7 @@ from __future__ import annotations
 import logging
 import threading
 from pathlib import Path
-from typing import Any, Final, Literal, Protocol
+from typing import Any, Final, Protocol
 
 import numpy as np
 import torch
@@ -40,7 +40,6 @@ from services.policy.modeling.act import BiVLAModel
 
 log = logging.getLogger(__name__)
 
-RuntimeName = Literal["auto", "openvino", "torch"]
 RUNTIMES: Final = ("auto", "openvino", "torch")
 EQUIVALENCE_TOL: Final = 1e-4
 """Largest |difference| of a normalised chunk value between an export and torch."""
