@@ -42,7 +42,7 @@ def test_every_task_is_registered_with_lerobots_keys() -> None:
             made.close()
 
 
-def test_holding_still_times_out_and_the_same_seed_gives_the_same_scene(env) -> None:
+def test_holding_still_reaches_no_phase_and_the_same_seed_gives_the_same_scene(env) -> None:
     first, _ = env.reset(seed=5)
     again, _ = env.reset(seed=5)
     np.testing.assert_array_equal(first["observation.images.overhead"],
