@@ -19,6 +19,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from services.policy.runtime_names import RUNTIMES
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -30,7 +32,7 @@ def register(targets: argparse._SubParsersAction) -> None:
     p.add_argument("--trials", type=int, default=20, help="trials per mode (both conditions)")
     p.add_argument("--seed", type=int, default=100, help="first seed")
     p.add_argument("--batch", type=int, default=8, help="trials side by side in current mode")
-    p.add_argument("--runtime", choices=("auto", "openvino", "torch"), default="auto",
+    p.add_argument("--runtime", choices=RUNTIMES, default="auto",
                    help="runtime of current mode")  # fmt: skip
     p.set_defaults(func=run)
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from services.evaluation.evaluate import EvalConfig, evaluate
 from services.evaluation.report import report_markdown
+from services.policy.runtime_names import RUNTIME_HELP, RUNTIMES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -41,8 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--videos", type=int, default=1, help="trials filmed per condition (mp4)")
     p.add_argument("--device", default="cpu", help="torch device of the policy")
-    p.add_argument("--runtime", choices=("auto", "openvino", "torch"), default="auto",
-                   help="inference runtime (auto: OpenVINO on CPU, torch on CUDA)")  # fmt: skip
+    p.add_argument("--runtime", choices=RUNTIMES, default="auto", help=RUNTIME_HELP)  # fmt: skip
     p.add_argument("--batch", type=int, default=8, metavar="N",
                    help="trials each worker runs side by side, their chunk queries answered "
                    "in one forward pass (1: one at a time)")  # fmt: skip

@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from services.policy.runtime_names import RUNTIMES
+
 
 def register(targets: argparse._SubParsersAction) -> None:
     p = targets.add_parser("policy", help="policy latency, training throughput, parameters")
@@ -31,7 +33,7 @@ def register(targets: argparse._SubParsersAction) -> None:
     p.add_argument("--train-steps", type=int, default=5, help="timed training steps (0: skip)")
     p.add_argument("--batch-size", type=int, default=8)
     p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--runtime", choices=("auto", "openvino", "torch"), default="auto",
+    p.add_argument("--runtime", choices=RUNTIMES, default="auto",
                    help="runtime of inference_batch1 (eager is measured too)")  # fmt: skip
     p.add_argument("--freeze-backbone", action="store_true")
     p.add_argument("--profile", action="store_true",

@@ -17,6 +17,7 @@ from bivla.cli.bus_args import add_bus_arguments, bus_settings_from
 from bivla.lifecycle import shutdown_on_signals, skip_final_collection, unless_stopped
 from bivla.messages import Observation
 from bivla.settings import load_settings
+from services.policy.runtime_names import RUNTIME_HELP, RUNTIMES
 from services.policy.server import ChunkServer  # numpy only: torch loads with the checkpoint
 from services.policy.settings import PolicySettings
 
@@ -27,9 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--checkpoint", help="checkpoint folder (env BIVLA_POLICY_CHECKPOINT)")
     parser.add_argument("--device", choices=("auto", "cpu", "cuda"), help="default auto")
     parser.add_argument("--threads", type=int, help="CPU threads (default 1)")
-    parser.add_argument("--runtime", choices=("auto", "openvino", "torch"),
-                        help="inference runtime (default auto: OpenVINO on CPU, torch on CUDA; "
-                        "env BIVLA_POLICY_RUNTIME)")  # fmt: skip
+    parser.add_argument("--runtime", choices=RUNTIMES,
+                        help=RUNTIME_HELP + "; default auto, env BIVLA_POLICY_RUNTIME")  # fmt: skip
     parser.add_argument("--instance", help="replica id for bivla/alive/policy/<id>")
     add_bus_arguments(parser)
 

@@ -2,13 +2,18 @@
 path) or on OpenVINO (the CPU default).
 
 ``run(state (B, 15), images (B, N_cam, 3, H, W), text (B, D) | None) -> (B, k, 15)`` float32,
-normalised, z = 0. Choosing one (:func:`open_runtime`):
+normalised, z = 0. Choosing one (:func:`open_runtime`; names in
+:mod:`services.policy.runtime_names`):
 
 * ``torch``: eager PyTorch on the checkpoint's device.
 * ``openvino``: the cached export of these weights (built on first use, see
   :mod:`services.policy.export`), compiled for each batch size it meets (static shapes run
   faster than dynamic ones), float32 throughout. On opening, it must give the torch model's
   chunk within :data:`EQUIVALENCE_TOL` on a fixed random input, or it is refused.
+* ``openvino-bf16``: the same export run in bfloat16 where the CPU computes it natively (AMX or
+  AVX-512 BF16), about twice as fast; its chunks differ from torch's by ~1e-2 (normalised), so it
+  is checked against :data:`BF16_TOL`, which still refuses other weights. Where the CPU has no
+  native bf16 it is refused (OpenVINO would run float32 and the name would lie).
 * ``auto`` (default): ``openvino`` on CPU, ``torch`` on CUDA; if the export cannot be built,
   read or trusted, a warning names the file and the reason and torch is used.
 """
@@ -37,12 +42,17 @@ from services.policy.export import (
     import_openvino,
 )
 from services.policy.modeling.act import BiVLAModel
+from services.policy.runtime_names import RUNTIMES
 
 log = logging.getLogger(__name__)
 
-RUNTIMES: Final = ("auto", "openvino", "torch")
 EQUIVALENCE_TOL: Final = 1e-4
-"""Largest |difference| of a normalised chunk value between an export and torch."""
+"""Largest |difference| of a normalised chunk value between a float32 export and torch."""
+BF16_TOL: Final = 0.1
+"""Largest |difference| for the bfloat16 run (measured ~0.02 on the shipped weights; other
+weights differ by O(1))."""
+PRECISIONS: Final = {"openvino": "f32", "openvino-bf16": "bf16"}
+"""OpenVINO runtime name -> its ``INFERENCE_PRECISION_HINT``."""
 
 
 class Runtime(Protocol):
@@ -67,8 +77,9 @@ class TorchRuntime:
         return self.graph(*tensors, text_t).float().cpu().numpy()
 
 
-_COMPILED: dict[tuple[str, int, int, int], Any] = {}
-"""Compiled models of this process, by (graph file, its mtime, batch, threads), never freed.
+_COMPILED: dict[tuple[str, int, int, int, str], Any] = {}
+"""Compiled models of this process, by (graph file, its mtime, batch, threads, precision), never
+freed.
 
 OpenVINO's CPU plugin gives the compiling thread a larger signal stack (the AMX state) and puts
 the previous one back when the compiled model is freed; freed out of order, a thread was left
@@ -78,13 +89,18 @@ _COMPILED_LOCK = threading.Lock()
 
 
 class OpenVinoRuntime:
-    """An OpenVINO export on the CPU, one compiled model per batch size (``threads`` each)."""
+    """An OpenVINO export on the CPU, one compiled model per batch size (``threads`` each), run
+    in ``precision`` (``f32`` or ``bf16``; the name is ``openvino`` or ``openvino-bf16``).
 
-    name = "openvino"
+    Raises:
+        ExportError: the export cannot be read, or ``bf16`` on a CPU without native bf16.
+    """
 
-    def __init__(self, folder: Path, threads: int = 1) -> None:
+    def __init__(self, folder: Path, threads: int = 1, precision: str = "f32") -> None:
         self._ov = import_openvino()
-        self.folder, self.threads = folder, max(1, threads)
+        self.folder, self.threads, self.precision = folder, max(1, threads), precision
+        self.name = "openvino" if precision == "f32" else f"openvino-{precision}"
+        require_native(self._ov, precision)
         self._graph = folder / GRAPH
         try:
             self._model = self._ov.Core().read_model(str(self._graph))
@@ -94,7 +110,7 @@ class OpenVinoRuntime:
         self._requests: dict[int, Any] = {}
 
     def _request(self, batch: int) -> Any:
-        key = (str(self._graph), self._stamp, batch, self.threads)
+        key = (str(self._graph), self._stamp, batch, self.threads, self.precision)
         with _COMPILED_LOCK:
             if key not in _COMPILED:
                 model = self._model.clone()
@@ -102,7 +118,7 @@ class OpenVinoRuntime:
                                for p in model.inputs})  # fmt: skip
                 _COMPILED[key] = self._ov.Core().compile_model(model, "CPU", {
                     "INFERENCE_NUM_THREADS": self.threads, "PERFORMANCE_HINT": "LATENCY",
-                    "INFERENCE_PRECISION_HINT": "f32",  # bf16 on AMX would differ by ~1e-2
+                    "INFERENCE_PRECISION_HINT": self.precision,
                 })  # fmt: skip
             if batch not in self._requests:  # one request per runtime: its own output buffer
                 self._requests[batch] = _COMPILED[key].create_infer_request()
@@ -115,47 +131,70 @@ class OpenVinoRuntime:
         return np.array(request.get_output_tensor(0).data, dtype=np.float32)
 
 
-def check_equivalence(runtime: Runtime, reference: Runtime, model: BiVLAModel) -> float:
+def require_native(ov: Any, precision: str) -> None:
+    """Refuse a ``precision`` that OpenVINO's CPU plugin does not compute natively here (it
+    would silently run float32).
+
+    Raises:
+        ExportError: not native (``f32`` always is).
+    """
+    capabilities = {
+        str(c).upper() for c in ov.Core().get_property("CPU", "OPTIMIZATION_CAPABILITIES")
+    }
+    if precision != "f32" and precision.upper() not in capabilities:
+        raise ExportError(f"this CPU has no native {precision}; use --runtime openvino")
+
+
+def check_equivalence(
+    runtime: Runtime, reference: Runtime, model: BiVLAModel, tolerance: float = EQUIVALENCE_TOL
+) -> float:
     """Max |difference| between two runtimes on a fixed random input (batch 1, the size a
     policy server compiles anyway).
 
     Raises:
-        ExportMismatch: the difference exceeds :data:`EQUIVALENCE_TOL`.
+        ExportMismatch: the difference exceeds ``tolerance``.
     """
     inputs = [t.numpy() for t in example_inputs(model.config, batch=1, seed=1)]
     text = inputs[2] if len(inputs) > 2 else None
     diff = float(np.abs(runtime.run(*inputs[:2], text) - reference.run(*inputs[:2], text)).max())
-    if not diff <= EQUIVALENCE_TOL:
+    if not diff <= tolerance:
         raise ExportMismatch(
             f"{runtime.name} export differs from the torch model by {diff:.3g} "
-            f"(tolerance {EQUIVALENCE_TOL:g}): refused"
+            f"(tolerance {tolerance:g}): refused"
         )
     return diff
 
 
 def open_openvino(
-    model: BiVLAModel, key: ExportKey, threads: int, cache_root: Path | None = None
+    model: BiVLAModel,
+    key: ExportKey,
+    threads: int,
+    cache_root: Path | None = None,
+    precision: str = "f32",
 ) -> OpenVinoRuntime:
     """The checked OpenVINO runtime of ``model``: its export from the cache, built (or rebuilt,
-    when the cached one is refused) as needed.
+    when the cached one is refused) as needed, run in ``precision``.
 
     Raises:
-        ExportError: no export can be built, or the rebuilt one is refused too.
+        ExportError: no export can be built, the rebuilt one is refused too, or ``bf16`` is not
+            native here.
     """
     root = cache_root or default_cache_root()
     folder = key.folder(root)
     reference = TorchRuntime(model, torch.device("cpu"))
+    tolerance = EQUIVALENCE_TOL if precision == "f32" else BF16_TOL
+    require_native(import_openvino(), precision)
     if folder.exists():
         try:
             check_manifest(folder, key)
-            runtime = OpenVinoRuntime(folder, threads)
-            check_equivalence(runtime, reference, model)
+            runtime = OpenVinoRuntime(folder, threads, precision)
+            check_equivalence(runtime, reference, model, tolerance)
             return runtime
         except ExportError as exc:
             log.warning("%s; rebuilding the export", exc)
     log.info("exporting the policy for OpenVINO into %s (once per checkpoint)", folder)
-    runtime = OpenVinoRuntime(build_export(model, key, root), threads)
-    check_equivalence(runtime, reference, model)
+    runtime = OpenVinoRuntime(build_export(model, key, root), threads, precision)
+    check_equivalence(runtime, reference, model, tolerance)
     return runtime
 
 
@@ -178,9 +217,9 @@ def open_runtime(
     if name == "torch" or (name == "auto" and device.type != "cpu"):
         return TorchRuntime(model, device)
     if device.type != "cpu":
-        raise PolicyConfigError(f"runtime 'openvino' runs on the CPU, not on {device}")
-    if name == "openvino":
-        return open_openvino(model, key, threads, cache_root)
+        raise PolicyConfigError(f"runtime {name!r} runs on the CPU, not on {device}")
+    if name in PRECISIONS:
+        return open_openvino(model, key, threads, cache_root, PRECISIONS[name])
     try:
         return open_openvino(model, key, threads, cache_root)
     except ExportError as exc:

@@ -8,6 +8,8 @@ from typing import Literal
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from services.policy.runtime_names import RuntimeName
+
 
 class PolicySettings(BaseSettings):
     """How the policy server runs.
@@ -29,7 +31,7 @@ class PolicySettings(BaseSettings):
     checkpoint: Path
     device: Literal["auto", "cpu", "cuda"] = "auto"
     threads: int = Field(1, ge=1, le=64)
-    runtime: Literal["auto", "openvino", "torch"] = "auto"
+    runtime: RuntimeName = "auto"
     cache: Path | None = None
     instance: str | None = None
 

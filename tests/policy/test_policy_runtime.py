@@ -26,7 +26,13 @@ from services.policy.export import (
 from services.policy.inference import Policy
 from services.policy.modeling.act import BiVLAModel
 from services.policy.processing import NormStats
-from services.policy.runtime import EQUIVALENCE_TOL, OpenVinoRuntime, TorchRuntime, open_runtime
+from services.policy.runtime import (
+    BF16_TOL,
+    EQUIVALENCE_TOL,
+    OpenVinoRuntime,
+    TorchRuntime,
+    open_runtime,
+)
 
 STATS = NormStats(np.zeros(15), np.ones(15), np.linspace(-1, 1, 15), np.full(15, 0.5))
 
@@ -195,3 +201,38 @@ def test_an_unwritable_cache_falls_back_to_torch(
         policy = Policy.load(folder, cache_root=blocked)
     assert isinstance(policy.runtime, TorchRuntime)
     assert "cannot write the export cache" in caplog.text and str(blocked) in caplog.text
+
+
+def _has_native_bf16() -> bool:
+    import openvino
+
+    return "BF16" in openvino.Core().get_property("CPU", "OPTIMIZATION_CAPABILITIES")
+
+
+@pytest.mark.skipif(not _has_native_bf16(), reason="this CPU has no native bf16")
+def test_bf16_runs_the_same_export_close_to_torch(tmp_path: Path, cache: Path) -> None:
+    folder = _checkpoint(tmp_path / "ckpt")
+    fast = Policy.load(folder, runtime="openvino-bf16", cache_root=cache)
+    exact = Policy.load(folder, runtime="openvino", cache_root=cache)
+    assert fast.runtime.name == "openvino-bf16" and exact.runtime.name == "openvino"
+    assert fast.runtime.folder == exact.runtime.folder  # one export, two precisions
+    batch = exact.batch(_observation())
+    diff = np.abs(fast.predict_normalised(batch) - exact.predict_normalised(batch)).max()
+    assert 0 < diff <= BF16_TOL  # rounded, so not identical, but the same model
+
+
+def test_bf16_is_refused_where_the_cpu_would_run_float32(
+    monkeypatch, tmp_path: Path, cache: Path
+) -> None:
+    import openvino
+
+    real = openvino.Core.get_property
+
+    def no_bf16(core, device, name):
+        value = real(core, device, name)
+        return [c for c in value if c != "BF16"] if name == "OPTIMIZATION_CAPABILITIES" else value
+
+    monkeypatch.setattr(openvino.Core, "get_property", no_bf16)
+    folder = _checkpoint(tmp_path / "ckpt")
+    with pytest.raises(ExportError, match="no native bf16; use --runtime openvino"):
+        Policy.load(folder, runtime="openvino-bf16", cache_root=cache)
