@@ -33,15 +33,27 @@ def register(targets: argparse._SubParsersAction) -> None:
     p.add_argument("--train-steps", type=int, default=5, help="timed training steps (0: skip)")
     p.add_argument("--batch-size", type=int, default=8)
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--device", choices=("cpu", "cuda"), default="cpu",
+                   help="where the model runs (cuda: torch; training in bf16)")  # fmt: skip
     p.add_argument("--runtime", choices=RUNTIMES, default="auto",
                    help="runtime of inference_batch1 (eager is measured too)")  # fmt: skip
     p.add_argument("--freeze-backbone", action="store_true")
+    p.add_argument("--compare-frozen", type=_int_list, default=[], metavar="N,N,...",
+                   help="training samples/s side by side for these frozen_blocks values "
+                   "(the first is the ratios' base), e.g. 0,5,11,15")  # fmt: skip
     p.add_argument("--profile", action="store_true",
                    help="also time a training step's parts (training_profile)")  # fmt: skip
     p.add_argument("--profile-steps", type=int, default=5, help="timed steps of the profile")
     p.add_argument("--dataset", action="append", type=Path, default=[], metavar="DIR",
                    help="profile on this recorded dataset too (repeat for several)")  # fmt: skip
     p.set_defaults(func=run)
+
+
+def _int_list(text: str) -> list[int]:
+    try:
+        return [int(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected integers like 0,5,11, got {text!r}") from None
 
 
 def count_parameters(model: Any) -> dict[str, int]:
@@ -127,8 +139,11 @@ def _random_checkpoint(folder: Path, freeze: bool) -> Path:
     return folder
 
 
-def training_rate(config: Any, steps: int, batch_size: int) -> dict[str, float]:
-    """Samples/s of ``steps`` timed optimizer steps (after one warm-up) on synthetic data."""
+def training_rate(config: Any, steps: int, batch_size: int, device: str = "cpu") -> dict[str, Any]:
+    """Samples/s of ``steps`` timed optimizer steps (after one warm-up) on synthetic data, as
+    ``bivla train`` runs them: with ``config.frozen_blocks`` the per-frame feature cache is on,
+    and warm after the warm-up step (its steady state: every frame met before); on CUDA in
+    bf16 autocast, as ``bivla train --device cuda``."""
     import torch
 
     from services.policy.data import collate
@@ -136,23 +151,54 @@ def training_rate(config: Any, steps: int, batch_size: int) -> dict[str, float]:
     from services.policy.processing import compute_stats
     from services.policy.synthetic import SyntheticDabi
     from services.policy.train_config import TrainConfig
-    from services.policy.training import _step, make_optimizer
+    from services.policy.training import _step, autocast_dtype, feature_cache, make_optimizer
 
     data = SyntheticDabi(batch_size, config.chunk_size, config.image_size)
     samples = [data[i] for i in range(batch_size)]
     stats = compute_stats(samples)
     emb = {t: np.ones(config.text_dim, np.float32) for t in data.tasks} if config.text_dim else None
-    model = BiVLAModel(config).train()
-    optimizer = make_optimizer(model, TrainConfig())
-    batch = collate(samples, config, stats, emb, torch.device("cpu"))
-    _step(model, optimizer, batch, 10.0)
+    where = torch.device(device)
+    model = BiVLAModel(config).to(where).train()
+    train = TrainConfig()
+    optimizer, cache = make_optimizer(model, train), feature_cache(model, train)
+    dtype = autocast_dtype(train.precision, where)
+
+    def step() -> None:
+        batch = collate(samples, config, stats, emb, where)
+        if cache is not None:
+            batch.features = cache.features(samples, batch.images)
+        _step(model, optimizer, batch, 10.0, dtype)
+
+    step()
     start, start_cpu = time.perf_counter(), time.process_time()
     for _ in range(steps):
-        _step(model, optimizer, batch, 10.0)
+        step()
     seconds, cpu = time.perf_counter() - start, time.process_time() - start_cpu
     return {"samples_per_s": steps * batch_size / seconds, "step_s": seconds / steps,
             "samples_per_cpu_s": steps * batch_size / cpu, "batch_size": batch_size,
-            "steps": steps}  # fmt: skip
+            "steps": steps, "frozen_blocks": config.frozen_blocks, "device": device,
+            "autocast": str(dtype).replace("torch.", "") if dtype else "float32",
+            "trainable_parameters": count_parameters(model)["trainable"]}  # fmt: skip
+
+
+def training_comparison(
+    config: Any, frozen: list[int], steps: int, batch_size: int
+) -> dict[str, Any]:
+    """:func:`training_rate` of ``config`` with each ``frozen_blocks`` in ``frozen``, run one
+    after another in this process, interleaved twice (so a slow spell of a shared machine falls
+    on both); ``ratio`` is each one's median samples/s over the first's."""
+    import dataclasses
+
+    rates: dict[int, list[float]] = {n: [] for n in frozen}
+    reports: dict[int, dict[str, Any]] = {}
+    for _ in range(2):
+        for n in frozen:
+            reports[n] = training_rate(dataclasses.replace(config, frozen_blocks=n), steps,
+                                       batch_size)  # fmt: skip
+            rates[n].append(reports[n]["samples_per_s"])
+    base = float(np.median(rates[frozen[0]]))
+    return {str(n): {**reports[n], "samples_per_s": float(np.median(rates[n])),
+                     "ratio": float(np.median(rates[n])) / base} for n in frozen}  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -172,8 +218,8 @@ def run(args: argparse.Namespace) -> int:
 def measure(args: argparse.Namespace, checkpoint: Path) -> dict[str, Any]:
     from services.policy.inference import Policy
 
-    policy = Policy.load(checkpoint, threads=args.threads, runtime=args.runtime)
-    eager = Policy.load(checkpoint, threads=args.threads, runtime="torch")
+    policy = Policy.load(checkpoint, args.device, args.threads, args.runtime)
+    eager = Policy.load(checkpoint, args.device, args.threads, "torch")
     config = policy.config
     report: dict[str, Any] = {
         "target": "policy", "checkpoint": str(args.checkpoint) if args.checkpoint else None,
@@ -189,7 +235,12 @@ def measure(args: argparse.Namespace, checkpoint: Path) -> dict[str, Any]:
         report["eager"]["predict_ms_median"] / report["inference_batch1"]["predict_ms_median"]
     )
     if args.train_steps > 0:
-        report["training_cpu"] = training_rate(config, args.train_steps, args.batch_size)
+        key = "training_cpu" if args.device == "cpu" else f"training_{args.device}"
+        report[key] = training_rate(config, args.train_steps, args.batch_size, args.device)
+    if args.compare_frozen:
+        report["training_frozen_blocks"] = training_comparison(
+            config, args.compare_frozen, max(1, args.train_steps), args.batch_size
+        )
     if args.profile:
         report["training_profile"] = training_profile(
             config, args.profile_steps, args.batch_size, args.dataset

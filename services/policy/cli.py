@@ -12,6 +12,7 @@ from typing import Any
 
 from services.policy.configuration import VARIANTS, PolicyConfig
 from services.policy.errors import DatasetError, PolicyConfigError
+from services.policy.train_config import PRECISIONS
 
 log = logging.getLogger(__name__)
 ENCODER_NAMES = ("minilm", "siglip", "distilbert")
@@ -67,6 +68,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--chunk-size", type=int, default=PolicyConfig.chunk_size)
     p.add_argument("--image-size", type=_size, default=PolicyConfig.image_size, metavar="WxH")
     p.add_argument("--freeze-backbone", action="store_true", help="train FiLM, not the CNN")
+    p.add_argument("--frozen-blocks", type=int, default=PolicyConfig.frozen_blocks, metavar="N",
+                   help="the stem and the first N of the 16 backbone blocks keep their "
+                   "pretrained weights and no FiLM, their output computed once per frame "
+                   "(0: FiLM in every block, the paper)")  # fmt: skip
+    p.add_argument("--feature-cache-mb", type=int, default=4096, metavar="MIB",
+                   help="memory bound of that per-frame cache (0: off)")  # fmt: skip
+    p.add_argument("--precision", choices=PRECISIONS, default="auto",
+                   help="forward-pass autocast (auto: bf16 on CUDA, f32 on CPU)")  # fmt: skip
     p.add_argument("--backbone", default="efficientnet-lite0")
     p.add_argument("--backbone-weights", default=None, help="state dict file (efficientnet-b0)")
     p.add_argument("--offsets", type=int, default=10, help="DABI offsets to use (1..10)")
@@ -114,6 +123,7 @@ def train_config_from(args: argparse.Namespace) -> Any:
         lr_decay_steps=default_lr_decay_steps(args.steps) if decay is None else decay,
         state_noise=args.state_noise, state_dropout=args.state_dropout,
         image_shift=args.image_shift, ema_decay=args.ema, keep_every=args.keep_every,
+        feature_cache_mb=args.feature_cache_mb, precision=args.precision,
     )  # fmt: skip
 
 
@@ -129,7 +139,8 @@ def load_init(args: argparse.Namespace) -> Any:
     source = load_checkpoint(args.init_from)
     given = {"variant": args.variant, "chunk_size": args.chunk_size,
              "image_size": tuple(args.image_size), "backbone": args.backbone,
-             "freeze_backbone": args.freeze_backbone}  # fmt: skip
+             "freeze_backbone": args.freeze_backbone,
+             "frozen_blocks": args.frozen_blocks}  # fmt: skip
     if source.config.use_language:
         given["encoder"] = args.encoder
     for name, value in given.items():
@@ -157,7 +168,7 @@ def run(args: argparse.Namespace) -> int:
     config = PolicyConfig(
         variant=args.variant, encoder=args.encoder, text_dim=dim, image_size=args.image_size,
         chunk_size=args.chunk_size, backbone=args.backbone, backbone_weights=args.backbone_weights,
-        freeze_backbone=args.freeze_backbone,
+        freeze_backbone=args.freeze_backbone, frozen_blocks=args.frozen_blocks,
     )  # fmt: skip
     info = {"roots": [str(d) for d in args.dataset], "tasks": tasks, "samples": len(dataset),
             "episodes": len(dataset.episodes)}  # fmt: skip

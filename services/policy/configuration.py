@@ -17,6 +17,9 @@ Variant = Literal["bi-vla", "bi-act"]
 VARIANTS: tuple[str, ...] = ("bi-vla", "bi-act")
 BACKBONES: tuple[str, ...] = ("efficientnet-lite0", "efficientnet-b0")
 CAMERAS: tuple[str, ...] = ("overhead", "gripper")
+MAX_FROZEN_BLOCKS = 15
+"""Both backbones have 16 MBConv blocks; the last keeps FiLM, so a bi-vla model's images are
+always modulated by the instruction."""
 
 
 @dataclass
@@ -34,6 +37,11 @@ class PolicyConfig:
             (pretrained only from ``backbone_weights``, a user-supplied ``.pth`` state dict).
         pretrained: load pretrained backbone weights when the model is first built.
         freeze_backbone: train only FiLM, projections and transformer, not the convolutions.
+        frozen_blocks: the stem and the first this many MBConv blocks (of 16) keep their
+            pretrained weights and carry no FiLM, so training computes their output once per
+            camera frame (:mod:`services.policy.feature_cache`) and never back-propagates
+            through them; FiLM starts at the next block. 0: FiLM after every block and every
+            convolution trained (the paper's encoder). At most :data:`MAX_FROZEN_BLOCKS`.
         dim_model, n_heads, dim_feedforward, dropout: transformer sizes.
         n_encoder_layers: transformer encoder depth (paper: 4).
         n_decoder_layers: decoder depth (paper: 7); all of them are used (see modeling.act).
@@ -54,6 +62,7 @@ class PolicyConfig:
     backbone_weights: str | None = None
     pretrained: bool = True
     freeze_backbone: bool = False
+    frozen_blocks: int = 0
     dim_model: int = 256
     n_heads: int = 8
     dim_feedforward: int = 512
@@ -91,6 +100,11 @@ class PolicyConfig:
                 "(W, H) >= 16",
             ),
             (len(self.cameras) >= 1, "cameras", "at least one camera"),
+            (
+                0 <= self.frozen_blocks <= MAX_FROZEN_BLOCKS,
+                "frozen_blocks",
+                f"in 0..{MAX_FROZEN_BLOCKS}",
+            ),
             (self.chunk_size >= 1, "chunk_size", ">= 1"),
             (self.dt > 0, "dt", "> 0"),
             (self.dim_model % self.n_heads == 0, "dim_model", "a multiple of n_heads"),

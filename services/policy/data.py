@@ -3,7 +3,8 @@
 A sample (``services.recorder``'s ``DabiDataset`` serves them; :mod:`.synthetic` makes fakes) is a
 dict: ``observation.state`` float32 (15,), ``observation.images.<camera>`` float32 (3, H, W) in
 [0, 1], ``action`` float32 (k, 15), ``action_is_pad`` bool (k,), ``task`` str,
-``episode_index`` int, ``offset`` int.
+``episode_index`` int, ``offset`` int; optionally ``dataset_index`` and ``frame_index`` int
+(which camera frame: see :mod:`.feature_cache`).
 """
 
 from __future__ import annotations

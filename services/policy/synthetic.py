@@ -57,6 +57,7 @@ class SyntheticDabi:
             "action_is_pad": self._pads[index] if not self.same_inputs else self._pads[0],
             "task": self.tasks[task],
             "episode_index": index,
+            "frame_index": 0,
             "offset": 0,
         }
         for c, cam in enumerate(self.cameras):

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from services.policy.augmentation import MAX_IMAGE_SHIFT, MAX_STATE_DROPOUT, MAX_STATE_NOISE
 from services.policy.errors import PolicyConfigError
 
+PRECISIONS = ("auto", "bf16", "f32")
+"""Training's forward-pass precisions (:attr:`TrainConfig.precision`)."""
 DECAY_SHARE = 0.25
 """``bivla train`` decays the learning rates over this share of the steps unless told: about
 the share of the shipped base weights' recipe (4000 constant + 1200 decayed steps). Measured:
@@ -64,6 +66,11 @@ class TrainConfig:
             checkpoint of their own, ``out/steps/NNNNNN`` (and ``.../ema``), so checkpoints along
             one run can be evaluated and compared afterwards (0: off). Weights only: a run
             resumes from ``out``, not from these.
+        feature_cache_mb: memory bound, MiB, of the per-frame cache of the backbone's frozen
+            lower trunk (model ``frozen_blocks`` > 0; see :mod:`services.policy.feature_cache`;
+            0: off). Not used with ``image_shift`` (the images change every step).
+        precision: the forward pass's autocast: ``auto`` (bfloat16 on CUDA, float32 on the
+            CPU), ``bf16`` or ``f32``. The loss and the optimizer are float32 always.
     """
 
     steps: int = 3000
@@ -85,6 +92,8 @@ class TrainConfig:
     image_shift: int = 0
     ema_decay: float = 0.0
     keep_every: int = 0
+    feature_cache_mb: int = 4096
+    precision: str = "auto"
 
     def __post_init__(self) -> None:
         if not 0 <= self.image_shift <= MAX_IMAGE_SHIFT:
@@ -107,6 +116,14 @@ class TrainConfig:
             raise PolicyConfigError(f"ema_decay={self.ema_decay}: must be 0 (off) or in (0, 1)")
         if self.keep_every < 0:
             raise PolicyConfigError(f"keep_every={self.keep_every}: must be >= 0 (0: off)")
+        if self.precision not in PRECISIONS:
+            raise PolicyConfigError(
+                f"precision={self.precision!r}: must be one of {', '.join(PRECISIONS)}"
+            )
+        if self.feature_cache_mb < 0:
+            raise PolicyConfigError(
+                f"feature_cache_mb={self.feature_cache_mb}: must be >= 0 MiB (0: off)"
+            )
         if not 0.0 <= self.lr_min_ratio <= 1.0:
             raise PolicyConfigError(f"lr_min_ratio={self.lr_min_ratio}: must be in [0, 1]")
 

@@ -32,6 +32,7 @@ from services.policy.checkpoint import (
 from services.policy.configuration import PolicyConfig
 from services.policy.data import SampleDataset, StepSampler, as_list, collate
 from services.policy.errors import BackboneWeightsError, PolicyConfigError
+from services.policy.feature_cache import LowerFeatureCache
 from services.policy.interrupt import StepInterrupt
 from services.policy.modeling.act import BiVLAModel, act_loss
 from services.policy.modeling.backbone import packaged_lite0_weights
@@ -140,15 +141,45 @@ def _source_of(out: Path) -> dict[str, Any] | None:
     return read_config(out)[1].get("init_from")
 
 
-def _step(model: BiVLAModel, optimizer: torch.optim.Optimizer, batch: Any, clip: float) -> dict:
-    pred, dist = model(batch)
-    losses = act_loss(pred, batch, dist, model.config.kl_weight)
+def autocast_dtype(precision: str, device: torch.device) -> torch.dtype | None:
+    """The autocast dtype of a run: ``auto`` is bfloat16 on CUDA and float32 (none) on the
+    CPU, where bf16 autocast gained 6 % and was not checked for success."""
+    if precision == "bf16" or (precision == "auto" and device.type == "cuda"):
+        return torch.bfloat16
+    return None
+
+
+def _step(
+    model: BiVLAModel,
+    optimizer: torch.optim.Optimizer,
+    batch: Any,
+    clip: float,
+    dtype: torch.dtype | None = None,
+) -> dict:
+    """One optimizer step on ``batch``; the forward pass under autocast to ``dtype`` (the
+    loss in float32), or in float32 when ``None``."""
+    device = batch.state.device.type
+    with torch.autocast(device, dtype=dtype or torch.bfloat16, enabled=dtype is not None):
+        pred, dist = model(batch)
+    dist = None if dist is None else (dist[0].float(), dist[1].float())
+    losses = act_loss(pred.float(), batch, dist, model.config.kl_weight)
     optimizer.zero_grad(set_to_none=True)
     losses["loss"].backward()
     if clip > 0:
         torch.nn.utils.clip_grad_norm_(model.parameters(), clip)
     optimizer.step()
     return {k: float(v.detach()) for k, v in losses.items()}
+
+
+def feature_cache(model: BiVLAModel, train: TrainConfig) -> LowerFeatureCache | None:
+    """The per-frame cache of the frozen lower trunk, when the model has one and the images are
+    not augmented (see :mod:`services.policy.feature_cache`)."""
+    if model.config.frozen_blocks == 0 or train.feature_cache_mb == 0:
+        return None
+    if train.image_shift:
+        log.info("feature cache off: image_shift changes the images every step")
+        return None
+    return LowerFeatureCache(model.backbone, train.feature_cache_mb)
 
 
 def _check_embeddings(config: PolicyConfig, embeddings: Mapping[str, np.ndarray] | None) -> None:
@@ -238,6 +269,8 @@ def train(
     _check_embeddings(config, embeddings)
     run = _Run(model, optimizer, config, stats, train_config, out)
     run.average = start_average(model, train_config.ema_decay, out, step)
+    run.features = feature_cache(model, train_config)
+    run.dtype = autocast_dtype(train_config.precision, device)
     run.info = {"dataset": dataset_info or {}, "training": asdict(train_config)}
     if source is not None:
         run.info["init_from"] = source
@@ -259,6 +292,8 @@ class _Run:
     info: dict[str, Any] = field(default_factory=dict)
     history: list[dict[str, float]] = field(default_factory=list)
     average: WeightAverage | None = None
+    features: LowerFeatureCache | None = None
+    dtype: torch.dtype | None = None  # autocast of the forward pass (None: float32)
     step: int = 0  # the last step done
     saved_step: int = 0  # the step the checkpoint in ``out`` holds
 
@@ -309,8 +344,10 @@ class _Run:
             batch = perturb_state(batch, self.train.state_noise)
             batch = drop_state(batch, self.train.state_dropout)
             batch = shift_images(batch, self.train.image_shift)
+            if self.features is not None:
+                batch.features = self.features.features(samples, batch.images)
             lr_scale = set_learning_rates(self.optimizer, self.train, step)
-            losses = _step(self.model, self.optimizer, batch, self.train.grad_clip)
+            losses = _step(self.model, self.optimizer, batch, self.train.grad_clip, self.dtype)
             if self.average is not None:
                 self.average.update(self.model)
             step, done = step + 1, done + len(samples)
@@ -322,6 +359,8 @@ class _Run:
             if step % self.train.log_every == 0 or last:
                 row = {"step": step, **losses, "lr": self.train.lr * lr_scale,
                        "samples_per_s": rate, "time": time.time()}  # fmt: skip
+                if self.features is not None:
+                    row["feature_cache_hit_rate"] = self.features.hit_rate()
                 self.history.append(row)
                 logf.write(json.dumps(row) + "\n")
                 logf.flush()

@@ -93,7 +93,7 @@ class DabiDataset(TorchDataset):
     A sample is a dict: ``observation.state`` float32 ``(15,)`` (follower), ``observation.
     images.{overhead,gripper}`` float32 ``(3, H, W)`` in [0, 1], ``action`` float32 ``(k, 15)``
     (leader), ``action_is_pad`` bool ``(k,)`` (steps past the end repeat the last one),
-    ``task`` str, ``episode_index`` int, ``offset`` int, ``dataset_index`` int.
+    ``task`` str, ``episode_index`` int, ``offset`` int, ``dataset_index`` int, ``frame_index`` int.
     """
 
     def __init__(
@@ -161,6 +161,7 @@ class DabiDataset(TorchDataset):
             "offset": offset,
         }
         frame = int(episode.frame_index[row])
+        sample["frame_index"] = frame  # which frame: training caches per-frame features
         for camera, frames in episode.images.items():
             image = torch.from_numpy(frames[frame]).permute(2, 0, 1)
             sample[f"observation.images.{camera}"] = image.to(torch.float32) / 255.0

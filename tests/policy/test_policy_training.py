@@ -255,3 +255,17 @@ def test_bad_data_and_checkpoints_raise_specific_errors(tmp_path: Path) -> None:
     _fit(tiny_config(), dataset, tmp_path / "once", steps=1)
     with pytest.raises(PolicyConfigError, match="already holds a checkpoint"):
         _fit(tiny_config(), dataset, tmp_path / "once", steps=2)
+
+
+def test_precision_auto_is_bf16_on_cuda_only_and_a_bf16_run_trains(tmp_path: Path) -> None:
+    from services.policy.training import autocast_dtype
+
+    cpu, cuda = torch.device("cpu"), torch.device("cuda")
+    assert autocast_dtype("auto", cpu) is None and autocast_dtype("f32", cuda) is None
+    assert autocast_dtype("auto", cuda) is torch.bfloat16 is autocast_dtype("bf16", cpu)
+    with pytest.raises(PolicyConfigError, match="precision='fp8'"):
+        TrainConfig(precision="fp8")
+    dataset = SyntheticDabi(size=2, image_size=(32, 18))
+    result = _fit(tiny_config(), dataset, tmp_path, steps=20, lr=1e-3, precision="bf16")
+    losses = [row["loss"] for row in result.history]
+    assert all(np.isfinite(losses)) and losses[-1] < losses[0]

@@ -33,6 +33,8 @@ class PolicyBatch:
         text: (B, D) instruction embedding, or ``None`` (bi-act).
         actions: (B, k, 15) target leader chunk (training), or ``None`` (inference: z = 0).
         action_is_pad: (B, k) bool, rows past the episode end.
+        features: (B, N_cam, C, h, w) the backbone's lower-trunk output for ``images``
+            (training's per-frame cache), or ``None``: computed from ``images``.
     """
 
     state: torch.Tensor
@@ -40,6 +42,7 @@ class PolicyBatch:
     text: torch.Tensor | None = None
     actions: torch.Tensor | None = None
     action_is_pad: torch.Tensor | None = None
+    features: torch.Tensor | None = None
 
 
 def _encoder(config: PolicyConfig, layers: int) -> nn.TransformerEncoder:
@@ -104,7 +107,9 @@ class BiVLAModel(nn.Module):
         super().__init__()
         self.config = config
         d = config.dim_model
-        self.backbone = FilmEfficientNet(config.backbone, backbone_weights, config.freeze_backbone)
+        self.backbone = FilmEfficientNet(
+            config.backbone, backbone_weights, config.freeze_backbone, config.frozen_blocks
+        )
         self.image_proj = nn.Conv2d(self.backbone.out_channels, d, kernel_size=1)
         self.camera_embed = nn.Parameter(torch.randn(len(config.cameras), d) * 0.02)
         self.state_proj = nn.Linear(config.state_dim, d)
@@ -120,13 +125,19 @@ class BiVLAModel(nn.Module):
         self.queries = nn.Parameter(torch.randn(config.chunk_size, d) * 0.02)
         self.head = nn.Linear(d, config.action_dim)
 
-    def image_tokens(self, images: torch.Tensor, text: torch.Tensor | None) -> torch.Tensor:
-        """``images`` (B, N_cam, 3, H, W) -> (B, N_cam * h * w, d) tokens with positions."""
+    def image_tokens(
+        self, images: torch.Tensor, text: torch.Tensor | None, lower: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """``images`` (B, N_cam, 3, H, W) -> (B, N_cam * h * w, d) tokens with positions.
+
+        ``lower``: the backbone's lower-trunk output for these images (B, N_cam, C, h', w'),
+        when already known (then ``images`` is not read)."""
         batch, n_cam = images.shape[:2]
         films = None
         if self.config.use_language and text is not None:
             films = self.film(text.repeat_interleave(n_cam, dim=0))
-        feats = self.image_proj(self.backbone(images.flatten(0, 1), films))
+        trunk = None if lower is None else lower.flatten(0, 1)
+        feats = self.image_proj(self.backbone(images.flatten(0, 1), films, trunk))
         _, d, h, w = feats.shape
         feats = feats.flatten(2).transpose(1, 2).reshape(batch, n_cam, h * w, d)
         pos = sine_2d(h, w, d).to(feats)[None, None]
@@ -154,7 +165,8 @@ class BiVLAModel(nn.Module):
                 raise PolicyError("bi-vla model needs batch.text (B, D)")
             tokens.append(self.lang_proj(batch.text))
         first = torch.stack(tokens, dim=1) + self.token_pos[None]
-        memory = self.encoder(torch.cat([first, self.image_tokens(batch.images, batch.text)], 1))
+        images = self.image_tokens(batch.images, batch.text, batch.features)
+        memory = self.encoder(torch.cat([first, images], 1))
         queries = self.queries[None].expand(z.shape[0], -1, -1)
         return self.head(self.decoder(queries, memory)), dist
 

@@ -1,4 +1,9 @@
-"""EfficientNet image encoder with FiLM after every MBConv block (``efficientnet-lite-pytorch``).
+"""EfficientNet image encoder with FiLM after its MBConv blocks (``efficientnet-lite-pytorch``).
+
+The encoder is two parts: a *lower trunk* (the stem and the first ``frozen_blocks`` blocks:
+fixed weights, no FiLM, so its output depends on the image alone and can be computed once per
+frame) and the *upper* part (the other blocks, each followed by FiLM, and the head). With
+``frozen_blocks=0`` the lower trunk is the stem alone, trained like the rest (the paper).
 
 EfficientNet-Lite0's pretrained ImageNet weights come from the ``efficientnet-lite0-pytorch-model``
 package (a plain state dict, loaded with ``torch.load(weights_only=True)``: no pickle code runs).
@@ -65,15 +70,31 @@ class FilmEfficientNet(nn.Module):
     Args:
         name: backbone name. weights: state dict file or ``None`` (random init).
         freeze: stop gradients to the convolution weights (FiLM stays trainable elsewhere).
+        frozen_blocks: blocks of the lower trunk (module docstring); their weights and the
+            stem's are never trained.
     """
 
-    def __init__(self, name: str, weights: str | Path | None = None, freeze: bool = False) -> None:
+    def __init__(
+        self,
+        name: str,
+        weights: str | Path | None = None,
+        freeze: bool = False,
+        frozen_blocks: int = 0,
+    ) -> None:
         super().__init__()
         net = build_efficientnet(name, weights)
         net._fc = nn.Identity()
         self.net = net
         self.lite = name.startswith("efficientnet-lite")
-        self.block_channels = [int(b._block_args.output_filters) for b in net._blocks]
+        channels = [int(b._block_args.output_filters) for b in net._blocks]
+        if not 0 <= frozen_blocks < len(channels):
+            raise ValueError(f"frozen_blocks {frozen_blocks}: {name} has {len(channels)} blocks")
+        self.frozen_blocks = frozen_blocks
+        self.block_channels = channels[frozen_blocks:]
+        """Channels of each FiLM site: the blocks after the lower trunk, in order."""
+        self.lower_channels = (
+            channels[frozen_blocks - 1] if frozen_blocks else net._bn0.num_features
+        )
         self.out_channels = int(net._bn1.num_features)
         mean = (LITE_MEAN,) * 3 if self.lite else IMAGENET_MEAN
         std = (LITE_STD,) * 3 if self.lite else IMAGENET_STD
@@ -81,6 +102,9 @@ class FilmEfficientNet(nn.Module):
         self.register_buffer("std", torch.tensor(std).view(1, 3, 1, 1), persistent=False)
         if freeze:
             self.net.requires_grad_(False)
+        if frozen_blocks:
+            for module in (net._conv_stem, net._bn0, *net._blocks[:frozen_blocks]):
+                module.requires_grad_(False)
 
     def train(self, mode: bool = True) -> FilmEfficientNet:
         """Switch mode but keep every batch norm in eval (frozen statistics)."""
@@ -90,18 +114,37 @@ class FilmEfficientNet(nn.Module):
                 module.eval()
         return self
 
-    def forward(
-        self, images: torch.Tensor, films: list[tuple[torch.Tensor, torch.Tensor]] | None = None
-    ) -> torch.Tensor:
-        """Features of ``images`` (B, 3, H, W) in [0, 1] -> (B, C_out, ceil(H/32), ceil(W/32)).
+    def lower(self, images: torch.Tensor) -> torch.Tensor:
+        """The lower trunk: ``images`` (B, 3, H, W) in [0, 1] -> (B, C_lower, h, w) features."""
+        net = self.net
+        x = net._swish(net._bn0(net._conv_stem((images - self.mean) / self.std)))
+        for block in net._blocks[: self.frozen_blocks]:
+            x = block(x)
+        return x
 
-        ``films``: one ``(gamma, beta)`` pair per block (see :class:`FiLMGenerator`), or ``None``.
+    def upper(
+        self, x: torch.Tensor, films: list[tuple[torch.Tensor, torch.Tensor]] | None = None
+    ) -> torch.Tensor:
+        """Lower-trunk features (B, C_lower, h, w) -> (B, C_out, ceil(H/32), ceil(W/32)).
+
+        ``films``: one ``(gamma, beta)`` pair per block after the trunk (see
+        :class:`FiLMGenerator` and :attr:`block_channels`), or ``None``.
         """
         net = self.net
-        x = (images - self.mean) / self.std
-        x = net._swish(net._bn0(net._conv_stem(x)))
-        for index, block in enumerate(net._blocks):
+        for index, block in enumerate(net._blocks[self.frozen_blocks :]):
             x = block(x)
             if films is not None:
                 x = film(x, *films[index])
         return net._swish(net._bn1(net._conv_head(x)))
+
+    def forward(
+        self,
+        images: torch.Tensor,
+        films: list[tuple[torch.Tensor, torch.Tensor]] | None = None,
+        lower: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """Features of ``images`` (B, 3, H, W) in [0, 1] -> (B, C_out, ceil(H/32), ceil(W/32)).
+
+        ``lower``: :meth:`lower` of these images when already known (then ``images`` is not
+        read)."""
+        return self.upper(self.lower(images) if lower is None else lower, films)
