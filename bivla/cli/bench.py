@@ -14,6 +14,7 @@ BENCH_MODULES: tuple[str, ...] = (
     "services.evaluation.bench",
     "services.evaluation.roundtrip",
     "services.gateway.bench",
+    "services.interop.bench",
     "services.language.bench",
     "services.policy.bench",
 )

@@ -26,6 +26,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "services.simulator.cli",
     "services.recorder.cli",
     "services.recorder.collect_cli",
+    "services.interop.cli",
     "services.controller.cli",
     "services.controller.robot_cli",
     "services.controller.replay_cli",
