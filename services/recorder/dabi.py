@@ -180,10 +180,12 @@ def normalization_stats(dataset: DabiDataset) -> dict[str, Stats]:
     ]
     result = {
         "observation.state": vector_stats(
-            np.concatenate([e.follower[r] for e, r in zip(dataset.episodes, rows, strict=True)])
+            np.concatenate([e.follower[r] for e, r in zip(dataset.episodes, rows, strict=True)]),
+            quantiles=False,
         ),
         "action": vector_stats(
-            np.concatenate([e.leader[r] for e, r in zip(dataset.episodes, rows, strict=True)])
+            np.concatenate([e.leader[r] for e, r in zip(dataset.episodes, rows, strict=True)]),
+            quantiles=False,
         ),
     }
     for camera in dataset.episodes[0].images:
@@ -193,7 +195,7 @@ def normalization_stats(dataset: DabiDataset) -> dict[str, Stats]:
             ).astype(np.float64)
             / 255.0
         )
-        stats = vector_stats(pixels)
+        stats = vector_stats(pixels, quantiles=False)  # the trainer normalises by mean/std
         result[f"observation.images.{camera}"] = {
             k: (v if k == "count" else v.reshape(3, 1, 1)) for k, v in stats.items()
         }

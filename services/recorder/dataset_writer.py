@@ -22,21 +22,35 @@ import pyarrow.parquet as pq
 
 from services.recorder import layout, stats
 from services.recorder.align import AlignedEpisode
-from services.recorder.episode_files import write_episode_files
+from services.recorder.card import dataset_card
+from services.recorder.episode_files import data_table, write_episode_files
 from services.recorder.errors import DatasetError, EpisodeError
-from services.recorder.storage import TMP_SUFFIX, check_writable, write_json, write_parquet
+from services.recorder.storage import (
+    TMP_SUFFIX,
+    check_writable,
+    write_json,
+    write_parquet,
+    write_text,
+)
 from services.recorder.video import codec_name
 
 log = logging.getLogger(__name__)
 
 
-def episode_stats(ep: AlignedEpisode) -> dict[str, stats.Stats]:
+def episode_stats(
+    ep: AlignedEpisode, episode_index: int, first_index: int, task_index: int
+) -> dict[str, stats.Stats]:
+    """The episode's stats of every feature in ``layout.STATS_FEATURES`` (the default features
+    from the very columns ``data/*.parquet`` gets)."""
     result = {
         layout.STATE_KEY: stats.vector_stats(ep.state),
         layout.ACTION_KEY: stats.vector_stats(ep.action),
     }
     for key, camera in layout.CAMERA_OF.items():
         result[key] = stats.image_stats(ep.images[camera])
+    table = data_table(ep, episode_index, first_index, task_index)
+    for name in layout.INDEX_FEATURES:
+        result[name] = stats.scalar_stats(table.column(name).to_numpy())
     return result
 
 
@@ -131,7 +145,7 @@ class DatasetWriter:
                 tasks.index(ep.info.instruction) if ep.info.instruction in tasks else len(tasks)
             )
             write_episode_files(self.root, ep, index, first, task_index, self.codec, self.crf)
-            row = self._episode_row(ep, index, first)
+            row = self._episode_row(ep, index, first, task_index)
             self._commit([*self._episodes, row])
             return index
 
@@ -161,7 +175,9 @@ class DatasetWriter:
                     tasks.append(task)
         return tasks
 
-    def _episode_row(self, ep: AlignedEpisode, index: int, first: int) -> dict[str, Any]:
+    def _episode_row(
+        self, ep: AlignedEpisode, index: int, first: int, task_index: int
+    ) -> dict[str, Any]:
         """The ``meta/episodes`` row: v3.0 columns, then this project's, then the stats."""
         chunk, file = layout.chunk_file(index)
         row: dict[str, Any] = {
@@ -186,7 +202,7 @@ class DatasetWriter:
                 f"videos/{key}/height": height,
             }
         row |= _project_columns(ep, index)
-        for feature, values in episode_stats(ep).items():
+        for feature, values in episode_stats(ep, index, first, task_index).items():
             for name, value in values.items():
                 row[f"stats/{feature}/{name}"] = np.asarray(value).tolist()
         return row
@@ -206,17 +222,24 @@ class DatasetWriter:
         write_json(self.root / layout.STATS_PATH, stats.to_jsonable(self._dataset_stats()))
         info = layout.info_json(len(self._episodes), total, len(tasks), feature_map)
         write_json(self.root / layout.INFO_PATH, info)
+        write_text(self.root / layout.CARD_PATH, dataset_card(info, self._episodes, tasks))
 
     def _dataset_stats(self) -> dict[str, stats.Stats]:
         if not self._episodes:
             return {}
         result = {}
-        for feature in (layout.STATE_KEY, layout.ACTION_KEY, *layout.IMAGE_KEYS):
+        for feature in layout.STATS_FEATURES:
+            # an episode written by an earlier version lacks some stats (None or absent)
             parts = [
-                {n: np.asarray(e[f"stats/{feature}/{n}"]) for n in stats.STAT_NAMES}
+                {
+                    n: np.asarray(e[f"stats/{feature}/{n}"])
+                    for n in stats.STAT_NAMES
+                    if e.get(f"stats/{feature}/{n}") is not None
+                }
                 for e in self._episodes
             ]
-            result[feature] = stats.aggregate(parts)
+            if all("count" in p for p in parts):
+                result[feature] = stats.aggregate(parts)
         return result
 
     def repair(self) -> None:

@@ -2,6 +2,7 @@
 
 Layout (``c`` = chunk index, ``f`` = file index)::
 
+    README.md                                     the dataset card (Hub front matter)
     meta/info.json  meta/stats.json  meta/tasks.parquet
     meta/episodes/chunk-000/file-000.parquet      one row per episode
     data/chunk-{c:03d}/file-{f:03d}.parquet       frames at 100 Hz
@@ -32,11 +33,14 @@ JOINTS_PATH: Final = "joints_1khz/chunk-{chunk_index:03d}/episode_{episode_index
 INFO_PATH: Final = "meta/info.json"
 STATS_PATH: Final = "meta/stats.json"
 TASKS_PATH: Final = "meta/tasks.parquet"
+CARD_PATH: Final = "README.md"
 STATE_KEY: Final = "observation.state"
 ACTION_KEY: Final = "action"
 IMAGE_KEYS: Final = tuple(f"observation.images.{camera}" for camera in CAMERAS)
 CAMERA_OF: Final = dict(zip(IMAGE_KEYS, CAMERAS, strict=True))
 INDEX_FEATURES: Final = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+STATS_FEATURES: Final = (STATE_KEY, ACTION_KEY, *IMAGE_KEYS, *INDEX_FEATURES)
+"""Features with stats: every numeric one, LeRobot's default features (``timestamp``, ...) too."""
 
 
 def chunk_file(episode_index: int) -> tuple[int, int]:
@@ -69,7 +73,8 @@ def video_feature(width: int, height: int, codec: str) -> dict[str, Any]:
             "video.width": width,
             "video.codec": codec,
             "video.pix_fmt": "yuv420p",
-            "video.is_depth_map": False,
+            "video.is_depth_map": False,  # lerobot <= 0.4 reads this key
+            "is_depth_map": False,  # ... lerobot HEAD this one (configs.video.is_depth_map)
             "video.fps": FPS,
             "video.channels": 3,
             "has_audio": False,

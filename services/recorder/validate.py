@@ -119,7 +119,7 @@ def check_tasks_and_stats(ds: Dataset, report: Report) -> None:
     except DatasetError as exc:
         report.problems.append(str(exc))
         return
-    for key in (layout.STATE_KEY, layout.ACTION_KEY, *layout.IMAGE_KEYS):
+    for key in layout.STATS_FEATURES:
         absent = [n for n in STAT_NAMES if n not in stats.get(key, {})]
         if absent:
             report.problems.append(f"stats.json: {key} lacks {absent}")
