@@ -9,7 +9,8 @@ from typing import Any
 from bivla.keys import TOPICS, KeySpec
 
 MARKDOWN_HEADER = (
-    "| key | kind | payload | from | to | rate | what |\n|---|---|---|---|---|---|---|"
+    "| key | kind | payload (wire `type`) | from | to | rate | what |\n"
+    "|---|---|---|---|---|---|---|"
 )
 
 
@@ -22,6 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     out = parser.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="print JSON")
     out.add_argument("--markdown", action="store_true", help="print the README's markdown table")
+    out.add_argument(
+        "--wire", action="store_true", help="print docs/wire.md: every message's tag and fields"
+    )
     parser.set_defaults(func=run)
 
 
@@ -38,10 +42,19 @@ def spec_to_dict(spec: KeySpec) -> dict[str, Any]:
     }
 
 
+def wire_payload(spec: KeySpec) -> str:
+    """The payload as wire tags: ``control_request -> control_reply``."""
+
+    def tag(t: type | None) -> str:
+        return "-" if t is None else f"`{t.TYPE}`"
+
+    return tag(spec.message) if spec.reply is None else f"{tag(spec.message)} -> {tag(spec.reply)}"
+
+
 def markdown_table() -> str:
     """The topics table as markdown (kept in the README; a test checks they agree)."""
     rows = [
-        f"| `{s.template}` | {s.kind.value} | {s.payload} | {s.publisher} | "
+        f"| `{s.template}` | {s.kind.value} | {wire_payload(s)} | {s.publisher} | "
         f"{', '.join(s.subscribers)} | {s.rate} | {s.description} |"
         for s in TOPICS
     ]
@@ -53,6 +66,10 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps([spec_to_dict(s) for s in TOPICS], indent=2))
     elif args.markdown:
         print(markdown_table())
+    elif args.wire:
+        from bivla.wire_docs import wire_reference
+
+        print(wire_reference(), end="")
     else:
         width = max(len(s.template) for s in TOPICS)
         for s in TOPICS:

@@ -34,8 +34,11 @@ class Instruction(Message):
 
 @message
 class EmbedRequest(Message):
-    """Query payload of ``bivla/language/embed``: the texts to embed (1 to
-    :data:`MAX_TEXTS`)."""
+    """Query payload of ``bivla/language/embed``: the texts to embed.
+
+    Attributes:
+        texts: the texts, 1 to :data:`MAX_TEXTS` of them.
+    """
 
     TYPE = "embed_request"
     texts: list[str]

@@ -28,7 +28,11 @@ class RecorderStatus(Message):
 
 @message
 class EpisodeList(Message):
-    """Reply of ``bivla/recorder/episodes``: ids of the complete episodes on disk."""
+    """Reply of ``bivla/recorder/episodes``: ids of the complete episodes on disk.
+
+    Attributes:
+        episodes: the episode ids, in dataset order.
+    """
 
     TYPE = "episode_list"
     episodes: list[str]
