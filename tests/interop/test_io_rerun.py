@@ -6,6 +6,7 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
+import pytest
 from io_helpers import events_of, raw_log, write_dataset
 from rerun.chunk import RrdReader
 
@@ -83,9 +84,5 @@ def test_a_missing_episode_or_an_empty_log_is_refused_by_name(tmp_path: Path) ->
     root = write_dataset(tmp_path / "ds", conditions=("up",), ticks=100)
     assert main(["view", str(root), "--episode", "4", "--save", str(tmp_path / "x.rrd")]) == 2
     empty, _ = raw_log(tmp_path, ticks=0)
-    try:
+    with pytest.raises(DatasetError, match="holds no joint sample"):
         from_raw_log(empty)
-    except DatasetError as exc:
-        assert "holds no joint sample" in str(exc)
-    else:
-        raise AssertionError("an episode log without joints was accepted")
