@@ -14,8 +14,10 @@ normalised, z = 0. Choosing one (:func:`open_runtime`; names in
   AVX-512 BF16), about twice as fast; its chunks differ from torch's by ~1e-2 (normalised), so it
   is checked against :data:`BF16_TOL`, which still refuses other weights. Where the CPU has no
   native bf16 it is refused (OpenVINO would run float32 and the name would lie).
-* ``auto`` (default): ``openvino`` on CPU, ``torch`` on CUDA; if the export cannot be built,
-  read or trusted, a warning names the file and the reason and torch is used.
+* ``auto`` (default): ``openvino-bf16`` on a CPU with native bf16, else ``openvino``; ``torch``
+  on CUDA. If the export cannot be built, read or trusted, a warning names the file and the
+  reason and torch is used. bf16 was chosen on 50 trials per condition of each task against
+  float32, side by side (docs/experiments/2026-12-18-bf16-default.md).
 """
 
 from __future__ import annotations
@@ -138,11 +140,14 @@ def require_native(ov: Any, precision: str) -> None:
     Raises:
         ExportError: not native (``f32`` always is).
     """
-    capabilities = {
-        str(c).upper() for c in ov.Core().get_property("CPU", "OPTIMIZATION_CAPABILITIES")
-    }
-    if precision != "f32" and precision.upper() not in capabilities:
+    if not has_native(ov, precision):
         raise ExportError(f"this CPU has no native {precision}; use --runtime openvino")
+
+
+def has_native(ov: Any, precision: str) -> bool:
+    """Whether OpenVINO's CPU plugin computes ``precision`` natively here (``f32`` always)."""
+    capabilities = ov.Core().get_property("CPU", "OPTIMIZATION_CAPABILITIES")
+    return precision == "f32" or precision.upper() in {str(c).upper() for c in capabilities}
 
 
 def check_equivalence(
@@ -221,7 +226,8 @@ def open_runtime(
     if name in PRECISIONS:
         return open_openvino(model, key, threads, cache_root, PRECISIONS[name])
     try:
-        return open_openvino(model, key, threads, cache_root)
+        precision = "bf16" if has_native(import_openvino(), "bf16") else "f32"
+        return open_openvino(model, key, threads, cache_root, precision)
     except ExportError as exc:
         log.warning("OpenVINO runtime unavailable (%s): using torch", exc)
         return TorchRuntime(model, device)

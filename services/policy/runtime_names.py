@@ -9,7 +9,7 @@ from typing import Final, Literal
 RuntimeName = Literal["auto", "openvino", "openvino-bf16", "torch"]
 RUNTIMES: Final[tuple[RuntimeName, ...]] = ("auto", "openvino", "openvino-bf16", "torch")
 RUNTIME_HELP: Final = (
-    "inference runtime: auto (OpenVINO float32 on CPU, torch on CUDA), openvino (float32), "
-    "openvino-bf16 (bfloat16 on CPUs with native bf16, ~2x faster, not bit-equivalent) or "
-    "torch (the reference)"
+    "inference runtime: auto (OpenVINO in bfloat16 where the CPU has it natively, else float32; "
+    "torch on CUDA), openvino (float32), openvino-bf16 (bfloat16, ~2x faster, chunks within "
+    "~0.02 of float32) or torch (the reference)"
 )

@@ -171,7 +171,8 @@ def test_auto_falls_back_to_torch_with_a_warning(
 
 def test_runtime_choice(tmp_path: Path, cache: Path) -> None:
     folder = _checkpoint(tmp_path / "ckpt")
-    assert Policy.load(folder, cache_root=cache).runtime.name == "openvino"  # the CPU default
+    default = "openvino-bf16" if _has_native_bf16() else "openvino"  # the CPU default
+    assert Policy.load(folder, cache_root=cache).runtime.name == default
     assert Policy.load(folder, runtime="torch").runtime.name == "torch"
     with pytest.raises(PolicyConfigError, match="runtime 'tensorrt'"):
         Policy.load(folder, runtime="tensorrt")
@@ -221,7 +222,7 @@ def test_bf16_runs_the_same_export_close_to_torch(tmp_path: Path, cache: Path) -
     assert 0 < diff <= BF16_TOL  # rounded, so not identical, but the same model
 
 
-def test_bf16_is_refused_where_the_cpu_would_run_float32(
+def test_without_native_bf16_it_is_refused_and_auto_runs_float32(
     monkeypatch, tmp_path: Path, cache: Path
 ) -> None:
     import openvino
@@ -236,3 +237,4 @@ def test_bf16_is_refused_where_the_cpu_would_run_float32(
     folder = _checkpoint(tmp_path / "ckpt")
     with pytest.raises(ExportError, match="no native bf16; use --runtime openvino"):
         Policy.load(folder, runtime="openvino-bf16", cache_root=cache)
+    assert Policy.load(folder, cache_root=cache).runtime.name == "openvino"  # auto: float32
