@@ -42,3 +42,9 @@ class RemoteError(BivlaError):
 
 class NoReplyError(BivlaError):
     """A query got no reply in time (nobody serves the key, or the service is too slow)."""
+
+
+class PlantFault(BivlaError):
+    """The arms under control failed (a bus, a motor, a limit) and were stopped; the control
+    loop latches ``fault`` with this message. Raised by an arm pair's ``read_angles`` or
+    ``write_currents`` (the simulator never does)."""

@@ -28,6 +28,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "services.recorder.collect_cli",
     "services.controller.cli",
     "services.controller.robot_cli",
+    "services.arms.cli",
     "services.controller.replay_cli",
     "services.policy.serve_cli",
     "services.controller.run_cli",

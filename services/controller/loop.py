@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import Protocol
 
+from bivla.errors import PlantFault
 from services.controller.controller import BilateralController
 from services.controller.loopthread import frozen_heap
 from services.controller.looptimer import ClockMode, LoopStats, LoopTimer
@@ -52,9 +53,13 @@ class BilateralLoop:
         return self.tick_count * self.controller.config.dt
 
     def tick(self) -> None:
-        """One period: sensors -> controller -> currents -> hooks -> advance."""
-        current = self.controller.step(self.plant.read_angles())
-        self.plant.write_currents(current)
+        """One period: sensors -> controller -> currents -> hooks -> advance. A failing plant
+        (it has stopped its arms) latches ``fault`` with its message."""
+        try:
+            current = self.controller.step(self.plant.read_angles())
+            self.plant.write_currents(current)
+        except PlantFault as exc:
+            self.controller.fault(str(exc))
         for hook in self.hooks:
             hook(self)
         self.plant.advance()

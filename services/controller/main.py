@@ -14,9 +14,12 @@ from collections.abc import Sequence
 from bivla import keys
 from bivla.bus import BusSettings, Presence, Service, open_session
 from bivla.cli.bus_args import bus_settings_from
+from bivla.errors import ConfigError
 from bivla.lifecycle import shutdown_on_signals
 from bivla.messages import ControlRequest
 from bivla.settings import load_settings
+from services.arms.arm_args import arms_settings_from
+from services.arms.mirror import plant_factory
 from services.controller.offload import StreamerProcess, child_bus_env
 from services.controller.robot import Robot
 from services.controller.robot_cli import add_arguments
@@ -38,11 +41,15 @@ def serve(args: argparse.Namespace) -> int:
         seed=args.seed,
     )
     bus: BusSettings = bus_settings_from(args)
+    arms = arms_settings_from(args)
+    if arms.arms != "sim" and settings.clock != "realtime":
+        raise ConfigError(f"--arms {arms.arms} runs on the realtime clock, not {settings.clock}")
     # Another thread holding the GIL delays the 1 kHz thread by up to the switch interval
     # (5 ms by default); 0.1 ms keeps that under the tick budget.
     sys.setswitchinterval(SWITCH_INTERVAL_S)
     with (
         shutdown_on_signals() as stop,
+        plant_factory(arms) as plants,  # real arms: torque on now, off at exit
         open_session(bus) as session,
         contextlib.ExitStack() as stack,
     ):
@@ -61,7 +68,7 @@ def serve(args: argparse.Namespace) -> int:
                 )
             )
             outputs, frames = streamer.outputs(outbox.event), streamer.frame_source
-        robot = Robot(settings, outputs, policy, frames, frames_wanted)
+        robot = Robot(settings, outputs, policy, frames, frames_wanted, plant_factory=plants)
         handler = ControlHandler(
             session, robot.submit, robot.status_snapshot, settings.language_timeout_s
         )

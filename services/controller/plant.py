@@ -19,7 +19,9 @@ if TYPE_CHECKING:
 
 
 class ArmPair(Protocol):
-    """A leader/follower pair; arrays ``(2, 5)``, leader row 0 (rad or m; A)."""
+    """A leader/follower pair; arrays ``(2, 5)``, leader row 0 (rad or m; A). Real arms raise
+    :class:`~bivla.errors.PlantFault` from ``read_angles``/``write_currents`` when they fail
+    (the loop latches ``fault``); ``services.arms`` has the Dynamixel pair."""
 
     def read_angles(self) -> FloatArray:
         """Encoder angles now, ``(2, 5)``."""
@@ -31,6 +33,15 @@ class ArmPair(Protocol):
 
     def advance(self) -> None:
         """Let one control period pass (a simulator steps; real hardware does nothing)."""
+        ...
+
+    def halt(self) -> None:
+        """E-stop: stop driving the arms at once (real arms: torque off)."""
+        ...
+
+    def resume(self) -> None:
+        """Drive the arms again after :meth:`halt` (clear fault); raises
+        :class:`~bivla.errors.PlantFault` when they cannot be."""
         ...
 
 
@@ -87,3 +98,9 @@ class WorkcellPair:
 
     def advance(self) -> None:
         self.workcell.step()
+
+    def halt(self) -> None:
+        """Nothing: the simulation has no torque switch; the fault mode brakes the arms."""
+
+    def resume(self) -> None:
+        """Nothing (see :meth:`halt`)."""

@@ -47,7 +47,7 @@ from services.controller.modes import Mode
 from services.controller.oscounters import ThreadCounters
 from services.controller.robot_commands import RobotCommands
 from services.controller.robot_settings import RobotSettings
-from services.controller.scene import Scene, load_scene
+from services.controller.scene import PlantFactory, Scene, load_scene
 
 log = logging.getLogger(__name__)
 
@@ -106,13 +106,16 @@ class Robot(RobotCommands):
         frames: FrameFactory | None = None,
         frames_wanted: Callable[[], bool] | None = None,
         joints_every: int = 1,
+        plant_factory: PlantFactory | None = None,
     ) -> None:
         """``frames`` builds each scene's frame source (default: render in this process, on
         the loop thread in lockstep and on a render thread in realtime). ``frames_wanted``
         (lockstep, default frame source): whether anyone takes the frames now; while it says
         no, a frame is drawn only for an observation (the same pixels, a tenth of the cost).
         ``joints_every``: give ``outputs`` the joint sample of one tick in this many (an
-        evaluation keeps 20 Hz; the service publishes every tick)."""
+        evaluation keeps 20 Hz; the service publishes every tick). ``plant_factory``: the arms
+        each scene drives (default the simulated ones; ``services.arms`` has real ones)."""
+        self.plant_factory = plant_factory
         self.settings = settings
         self._joints_every = max(1, int(joints_every))
         self._frames_factory = frames
@@ -140,7 +143,10 @@ class Robot(RobotCommands):
         self._last_mode: Mode | None = None
         self._status: RobotStatus | None = None
         self._frame_every = max(1, round(settings.camera_period_s / 0.001))
-        self.scene: Scene = load_scene(settings.task, settings.condition, settings.seed, self.timer)
+        self.scene: Scene = load_scene(
+            settings.task, settings.condition, settings.seed, self.timer,
+            plant_factory=plant_factory,
+        )  # fmt: skip
         self.frames = self._frame_source()
         self.settle()
         self._publish_status()

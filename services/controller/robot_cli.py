@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from bivla.cli.bus_args import add_bus_arguments
+from services.arms.arm_args import add_arm_arguments
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -24,6 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="JSON",
         help="at exit, write loop timing, publishing and chunk figures here",
     )
+    add_arm_arguments(parser)
     add_bus_arguments(parser)
 
 

@@ -9,7 +9,7 @@ import dataclasses
 import time
 from typing import TYPE_CHECKING
 
-from bivla.errors import BivlaError, RequestError
+from bivla.errors import BivlaError, PlantFault, RequestError
 from bivla.messages import ControlAction, ControlRequest, EventKind, Outcome, RobotStatus
 from services.controller.episode import AutonomousEpisode, EpisodeInfo, TeleopEpisode
 from services.controller.modes import Mode
@@ -50,7 +50,10 @@ class RobotCommands:
         if request.time_limit is not None and not request.time_limit > 0:
             raise RequestError(f"time_limit must be > 0 s, got {request.time_limit}")
         try:
-            scene = load_scene(task, condition, seed, self.timer, previous=self.scene)
+            scene = load_scene(
+                task, condition, seed, self.timer, previous=self.scene,
+                plant_factory=self.plant_factory,
+            )  # fmt: skip
         except BivlaError as exc:
             raise RequestError(str(exc)) from None
         if scene.workcell is not self.scene.workcell:
@@ -114,6 +117,7 @@ class RobotCommands:
 
     def _estop(self: Robot, request: ControlRequest) -> None:
         self.scene.controller.fault("e-stop")
+        self.scene.plant.halt()
         self._event(EventKind.FAULT, reason="e-stop")
         if self.episode is not None:
             self._end_episode(Outcome.FAULT, "e-stop")
@@ -121,6 +125,12 @@ class RobotCommands:
     def _clear_fault(self: Robot, request: ControlRequest) -> None:
         if self.scene.controller.mode is not Mode.FAULT:
             raise RequestError("the robot is not in fault", code="conflict")
+        try:
+            self.scene.plant.resume()
+            if self.plant_factory is not None:  # real arms went limp: restart at rest
+                self.scene.controller.reset(self.scene.plant.read_angles())
+        except PlantFault as exc:
+            raise RequestError(f"cannot clear the fault: {exc}", code="fault") from None
         self.scene.controller.reset_fault()
         self._event(EventKind.FAULT_CLEARED)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -9,7 +10,10 @@ from services.controller.config import ControllerConfig
 from services.controller.controller import BilateralController
 from services.controller.loop import BilateralLoop
 from services.controller.looptimer import LoopTimer
-from services.controller.plant import WorkcellPair
+from services.controller.plant import ArmPair, WorkcellPair
+
+PlantFactory = Callable[[Any], ArmPair]
+"""workcell -> the arm pair a scene drives (default: the workcell's own simulated arms)."""
 
 
 @dataclass
@@ -26,7 +30,7 @@ class Scene:
     task: Any
     info: Any
     workcell: Any
-    plant: WorkcellPair
+    plant: ArmPair
     controller: BilateralController
     loop: BilateralLoop
     used: bool = False
@@ -39,6 +43,7 @@ def load_scene(
     timer: LoopTimer,
     previous: Scene | None = None,
     config: ControllerConfig | None = None,
+    plant_factory: PlantFactory | None = None,
 ) -> Scene:
     """Build (or reuse, when the layout is the same) the workcell and reset it for
     ``condition`` and ``seed``; both arms start at rest at the task's start pose in ``hold``.
@@ -55,7 +60,7 @@ def load_scene(
     else:
         workcell = Workcell.for_layout(task.layout)
     info = task.reset(workcell, condition, seed)
-    plant = WorkcellPair(workcell)
+    plant = WorkcellPair(workcell) if plant_factory is None else plant_factory(workcell)
     controller = BilateralController(config or ControllerConfig(), plant.read_angles())
     loop = BilateralLoop(controller, plant, timer)
     return Scene(task, info, workcell, plant, controller, loop)

@@ -1,0 +1,74 @@
+"""The robot service on real arms: the hardware pair drives the loop, and the simulated
+workcell follows it kinematically, so the service's clock, joint samples, cameras and events
+work as they do in simulation.
+
+:class:`MirroredPair` is what the robot's scene gets as its plant: angles, currents and torque
+go to the :class:`~services.arms.dynamixel.DynamixelPair`; each tick it also poses both
+simulated arms at the measured angles and advances the workcell's time by one period (no
+physics: the simulated ball does not move, and the cameras show the simulated scene with the
+real arms' pose). :func:`plant_factory` opens the hardware for the robot's lifetime.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import numpy as np
+
+from services.arms import calibration
+from services.arms.dynamixel import DynamixelPair, open_pair
+from services.arms.settings import ArmsSettings
+
+PlantFactory = Callable[[Any], Any]
+"""workcell -> the arm pair of a new scene."""
+
+
+class MirroredPair:
+    """A :class:`DynamixelPair` whose measured pose the ``workcell`` shows."""
+
+    def __init__(self, hardware: DynamixelPair, workcell: Any) -> None:
+        self.hardware, self.workcell = hardware, workcell
+        self._arms = (workcell.leader, workcell.follower)
+
+    def read_angles(self) -> np.ndarray:
+        angles = self.hardware.read_angles()
+        for arm, row, velocity in zip(self._arms, angles, self.hardware.velocity, strict=True):
+            arm.set_state(row, velocity)
+        return angles
+
+    def write_currents(self, current: np.ndarray) -> None:
+        self.hardware.write_currents(current)
+
+    def advance(self) -> None:
+        self.workcell.data.time += self.workcell.timestep
+        self.workcell.kinematics()
+
+    def halt(self) -> None:
+        self.hardware.halt()
+
+    def resume(self) -> None:
+        self.hardware.resume()
+
+
+@contextlib.contextmanager
+def plant_factory(settings: ArmsSettings) -> Iterator[PlantFactory | None]:
+    """``None`` for the simulated arms; for ``dynamixel``, open both arms (torque on) and yield
+    ``workcell -> MirroredPair``; torque off and ports closed on exit.
+
+    Raises:
+        ConfigError / CalibrationError: a port or the calibration file is not given or invalid.
+        PortUnavailable / PlantFault: the hardware cannot be reached or is not right.
+    """
+    if settings.arms == "sim":
+        yield None
+        return
+    settings.ports()  # names the missing port before the calibration is asked for
+    if settings.calibration is None:
+        raise calibration.CalibrationError(
+            "the dynamixel arms need a calibration file: BIVLA_ARMS_CALIBRATION "
+            "(--calibration); make one with `bivla arms calibrate`"
+        )
+    with open_pair(settings, calibration.load(settings.calibration)) as pair:
+        yield lambda workcell: MirroredPair(pair, workcell)
