@@ -121,12 +121,13 @@ class ArmBus:
             return None, self.packets.getTxRxResult(result)
         return model, self.packets.getRxPacketError(error)
 
-    def read(self, ident: int, entry: Entry) -> int:
-        """One register (unsigned); raises BusFault / MotorFault."""
+    def read(self, ident: int, entry: Entry, alert_ok: bool = False) -> int:
+        """One register (unsigned); raises BusFault, or MotorFault on a hardware error's alert
+        unless ``alert_ok``."""
         reader = {1: self.packets.read1ByteTxRx, 2: self.packets.read2ByteTxRx,
                   4: self.packets.read4ByteTxRx}[entry[1]]  # fmt: skip
         value, result, error = self._call(reader, self.port, ident, entry[0])
-        self._check(ident, result, error, f"reading address {entry[0]}")
+        self._check(ident, result, error & ~ALERT if alert_ok else error, f"reading {entry[0]}")
         return value
 
     def write(self, ident: int, entry: Entry, value: int) -> None:

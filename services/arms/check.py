@@ -48,15 +48,18 @@ def check_motor(bus: ArmBus, ident: int, expected: MotorUnits) -> MotorReport:
 
 
 def _read_state(bus: ArmBus, ident: int, report: MotorReport, units: MotorUnits) -> None:
-    report.firmware = bus.read(ident, table.FIRMWARE_VERSION)
-    report.operating_mode = bus.read(ident, table.OPERATING_MODE)
-    report.current_limit_a = units.to_amps(bus.read(ident, table.CURRENT_LIMIT))
-    report.voltage_v = bus.read(ident, table.PRESENT_INPUT_VOLTAGE) * 0.1
-    report.temperature_c = bus.read(ident, table.PRESENT_TEMPERATURE)
-    minimum = bus.read(ident, table.MIN_VOLTAGE_LIMIT) * 0.1
+    def read(entry: tuple[int, int]) -> int:
+        return bus.read(ident, entry, alert_ok=True)
+
+    report.firmware = read(table.FIRMWARE_VERSION)
+    report.operating_mode = read(table.OPERATING_MODE)
+    report.current_limit_a = units.to_amps(read(table.CURRENT_LIMIT))
+    report.voltage_v = read(table.PRESENT_INPUT_VOLTAGE) * 0.1
+    report.temperature_c = read(table.PRESENT_TEMPERATURE)
+    minimum = read(table.MIN_VOLTAGE_LIMIT) * 0.1
     if report.voltage_v < minimum:
         report.problems.append(f"input {report.voltage_v:.1f} V is below {minimum:.1f} V: power?")
-    errors = bus.read(ident, table.HARDWARE_ERROR_STATUS)
+    errors = read(table.HARDWARE_ERROR_STATUS)
     report.hardware_error = table.describe_hardware_error(errors)
     if errors:
         report.problems.append(f"hardware error: {report.hardware_error} (power-cycle it)")
@@ -99,15 +102,20 @@ def check_arm(settings: ArmsSettings, arm: str) -> tuple[list[MotorReport], list
 
 
 def format_report(reports: list[MotorReport]) -> str:
-    """One line a motor."""
+    """One line a motor ("?" for what could not be read)."""
+
+    def shown(value: object, spec: str = "") -> str:
+        return "?" if value is None else format(value, spec)
+
     lines = []
     for r in reports:
+        head = f"{r.arm:8} {r.joint:7} ID {r.ident:3}  "
         if r.model is None:
-            lines.append(f"{r.arm:8} {r.joint:7} ID {r.ident:3}  no reply")
+            lines.append(head + "no reply")
             continue
         lines.append(
-            f"{r.arm:8} {r.joint:7} ID {r.ident:3}  {r.model} fw {r.firmware} "
-            f"mode {r.operating_mode} limit {r.current_limit_a:.2f} A "
-            f"{r.voltage_v:.1f} V {r.temperature_c} C error {r.hardware_error}"
+            head + f"{r.model} fw {shown(r.firmware)} mode {shown(r.operating_mode)} "
+            f"limit {shown(r.current_limit_a, '.2f')} A {shown(r.voltage_v, '.1f')} V "
+            f"{shown(r.temperature_c)} C error {shown(r.hardware_error)}"
         )
     return "\n".join(lines)

@@ -23,12 +23,14 @@ ALERT = 0x80
 
 @dataclass
 class MotorModel:
-    """A damped inertia at the motor shaft: ``J * dw/dt = kt * i - b * w + external``.
+    """A damped inertia at the motor shaft: ``J * dw/dt = kt * i - b * w + external``, no
+    gravity (the controller's disturbance observer takes its compensation as a disturbance).
 
-    Attributes: inertia kg*m^2; damping N*m*s/rad.
+    Attributes: inertia kg*m^2 (0.1: about the controller's nominal joint inertia, which its
+    gains suit); damping N*m*s/rad.
     """
 
-    inertia: float = 0.02
+    inertia: float = 0.1
     damping: float = 0.05
 
 

@@ -26,22 +26,41 @@ PlantFactory = Callable[[Any], Any]
 
 
 class MirroredPair:
-    """A :class:`DynamixelPair` whose measured pose the ``workcell`` shows."""
+    """A :class:`DynamixelPair` whose measured pose the ``workcell`` shows.
+
+    The encoders are read once per period: a second ``read_angles`` in the same period (a
+    tick hook's) gets that reading, or the last good one when the read failed.
+    """
 
     def __init__(self, hardware: DynamixelPair, workcell: Any) -> None:
         self.hardware, self.workcell = hardware, workcell
         self._arms = (workcell.leader, workcell.follower)
+        self._last = np.stack([arm.angles() for arm in self._arms])
+        self._read = False
 
     def read_angles(self) -> np.ndarray:
+        if self._read:
+            return self._last.copy()
+        self._read = True
         angles = self.hardware.read_angles()
         for arm, row, velocity in zip(self._arms, angles, self.hardware.velocity, strict=True):
             arm.set_state(row, velocity)
-        return angles
+        self._last = angles
+        return angles.copy()
+
+    def read_velocities(self) -> np.ndarray:
+        """Present velocities ``(2, 5)`` of the last read, rad/s (gripper m/s)."""
+        return self.hardware.velocity.copy()
 
     def write_currents(self, current: np.ndarray) -> None:
         self.hardware.write_currents(current)
 
+    def apply_hand(self, torque: np.ndarray) -> None:
+        """Nothing: a person's hand moves the real leader (a teleop episode's scripted hand
+        pushes only a simulated one)."""
+
     def advance(self) -> None:
+        self._read = False
         self.workcell.data.time += self.workcell.timestep
         self.workcell.kinematics()
 

@@ -76,7 +76,7 @@ def test_currents_move_the_follower_and_are_clipped(buses, settings) -> None:
 
 def test_an_absent_port_names_itself(settings) -> None:
     bad = settings.model_copy(update={"leader_port": "/dev/ttyNOPE"})
-    with pytest.raises(PortUnavailable, match="/dev/ttyNOPE.*cannot open the port"):
+    with pytest.raises(PortUnavailable, match=r"/dev/ttyNOPE.*cannot open the port"):
         open_pair(bad, emulated_calibration()).__enter__()
 
 
