@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
+from conftest import LATENCY_MS
 
 from bivla.cli.main import main
 from services.arms.calibration import load
@@ -17,7 +18,7 @@ from services.arms.units import XC330_T288
 
 @pytest.fixture(autouse=True)
 def _patient_bus(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("BIVLA_ARMS_LATENCY_MS", "100")  # see conftest.settings_for
+    monkeypatch.setenv("BIVLA_ARMS_LATENCY_MS", str(LATENCY_MS))
 
 
 def ports(buses) -> list[str]:
@@ -44,7 +45,7 @@ def test_check_names_a_silent_id_a_wrong_model_and_a_hardware_error(buses, capsy
 
 
 def test_check_finds_the_baud_rate_the_motors_run_at(capsys, monkeypatch) -> None:
-    monkeypatch.setenv("BIVLA_ARMS_LATENCY_MS", "30")  # each silent ping waits 2 x this
+    monkeypatch.setenv("BIVLA_ARMS_LATENCY_MS", "60")  # each silent ping waits 2 x this
     with emulated_pair(ArmsSettings(baud=1_000_000)) as buses:
         assert main(["arms", "check", *ports(buses), "--baud", "4000000"]) == 1
     out = capsys.readouterr().out

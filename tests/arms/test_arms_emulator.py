@@ -6,6 +6,7 @@ from __future__ import annotations
 import random
 
 import pytest
+from conftest import LATENCY_MS
 from dynamixel_sdk import (
     COMM_RX_CORRUPT,
     COMM_RX_TIMEOUT,
@@ -26,7 +27,7 @@ from services.arms.units import XC330_T288
 def bus():
     motors = [EmulatedMotor(11), EmulatedMotor(12), EmulatedMotor(15, XC330_T288)]
     with DynamixelEmulator(motors) as emulator:
-        port = Port(emulator.path, latency_ms=100.0)
+        port = Port(emulator.path, latency_ms=LATENCY_MS)
         assert port.openPort() and port.setBaudRate(1_000_000)
         try:
             yield emulator, port, PacketHandler(2.0)
