@@ -10,7 +10,8 @@ to check: :class:`~services.arms.errors.PortUnavailable` when the port cannot be
 from __future__ import annotations
 
 import termios
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import serial
@@ -50,7 +51,7 @@ class _StatusSyncRead(GroupSyncRead):
     """The SDK's sync read, keeping each status packet's error byte (its ``rxPacket`` drops
     it, and the alert bit there is how a motor says it has a hardware error)."""
 
-    def __init__(self, *args) -> None:
+    def __init__(self, *args: Any) -> None:
         super().__init__(*args)
         self.errors: dict[int, int] = {}
         self.failed: int | None = None
@@ -174,7 +175,7 @@ class ArmBus:
         self._check(None, result, 0, "sync writing goal currents")
 
     # -- errors -------------------------------------------------------------------------
-    def _call(self, function, *args):
+    def _call(self, function: Callable[..., Any], *args: Any) -> Any:
         try:
             return function(*args)
         except PORT_ERRORS as exc:

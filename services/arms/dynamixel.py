@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import contextlib
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -156,7 +157,7 @@ class DynamixelPair:
                 "torque is off: move the arm back by hand, then clear the fault"
             )
 
-    def _guard(self, function, *args):
+    def _guard(self, function: Callable[..., Any], *args: Any) -> Any:
         """Run a bus call; on a fault latch it and turn both arms' torque off."""
         try:
             return function(*args)
