@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Final, Literal
+from typing import TYPE_CHECKING, Final, Literal
 
 from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from bivla.errors import ConfigError
-from services.arms.bus import ArmBus
 from services.arms.units import MODEL_NAMES, MotorUnits
+
+if TYPE_CHECKING:
+    from services.arms.bus import ArmBus
 
 BAUD_RATES: Final = (57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
 """Rates both the X-series motors and the SDK's port handler support."""
@@ -99,7 +101,10 @@ class ArmsSettings(BaseSettings):
         return (MODEL_NAMES[self.joint_model],) * 4 + (MODEL_NAMES[self.gripper_model],)
 
     def buses(self) -> list[ArmBus]:
-        """Unopened buses of the leader and the follower; ConfigError when a port is unset."""
+        """Unopened :class:`~services.arms.bus.ArmBus` of the leader and the follower;
+        ConfigError when a port is unset."""
+        from services.arms.bus import ArmBus  # the SDK, not needed to parse the flags
+
         ports = self.ports()
         ids = {"leader": self.leader_ids, "follower": self.follower_ids}
         return [ArmBus(a, ports[a], self.baud, ids[a], self.latency_ms) for a in ARMS]

@@ -84,6 +84,7 @@ def test_bench_measures_the_emulated_loop_rate(buses, capsys) -> None:
     assert figures["ticks"] == 200 and figures["rate_hz"] > 0
     assert figures["bytes_per_arm_tick"] == 153
     assert figures["wire_limited_rate_hz"] == pytest.approx(4e6 / 1530)
+    buses[1].drain()
     assert buses[1].ticks == 200 and not any(m.torque_on for m in buses[1].motors.values())
 
 

@@ -44,6 +44,8 @@ def test_start_sets_current_control_watchdog_and_torque(buses, settings) -> None
             for motor in bus.motors.values():
                 assert motor.get(table.OPERATING_MODE) == table.CURRENT_CONTROL_MODE
                 assert motor.get(table.BUS_WATCHDOG) == 50 and motor.torque_on
+    for bus in buses:
+        bus.drain()  # the broadcast torque off has no status packet to wait for
     assert not any(m.torque_on for bus in buses for m in bus.motors.values())  # off on exit
 
 
@@ -67,6 +69,7 @@ def test_currents_move_the_follower_and_are_clipped(buses, settings) -> None:
             pair.write_currents(np.array([[0.0] * 5, [1.0, -1.0, 0, 0, 0]]))
         angles = pair.read_angles()
         assert angles[1, 0] > 0 > angles[1, 1] and np.all(angles[0] == 0)
+        assert pair.velocity[1, 0] > 0 > pair.velocity[1, 1] and pair.current[1, 0] > 0
         pair.write_currents(np.full((2, 5), 50.0))
         buses[1].drain()
         limit = round(2.3 / XM430_W350.amp_per_unit)
