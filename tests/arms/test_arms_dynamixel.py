@@ -13,10 +13,10 @@ from conftest import Buses, settings_for
 from services.arms import table
 from services.arms.calibration import ArmCalibration, Calibration
 from services.arms.dynamixel import DynamixelPair, open_pair
-from services.arms.emulator import emulated_calibration
+from services.arms.emulator import emulated_calibration, emulated_pair
 from services.arms.errors import BusFault, LimitFault, MotorFault, PortUnavailable
 from services.arms.settings import ArmsSettings
-from services.arms.units import XM430_W350
+from services.arms.units import XC330_T288, XM430_W350
 from services.simulator.motor import XL430_W250_SLIDE
 
 
@@ -169,3 +169,13 @@ def test_a_long_gap_rearms_the_watchdog(buses) -> None:
         pair.write_currents(np.ones((2, 5)))
         buses[1].drain()
         assert buses[1].motor(11).driving_current() > 0
+
+
+def test_an_xc330_gripper_gets_its_own_current_units() -> None:
+    with emulated_pair(ArmsSettings(gripper_model="xc330-t288")) as buses:
+        settings = settings_for(buses, gripper_model="xc330-t288")
+        with pair_on(buses, settings) as pair:
+            pair.write_currents(np.array([[0, 0, 0, 0, 0.7], [0, 0, 0, 0, 0]]))
+            buses[0].drain()
+            amps = 0.7 * XL430_W250_SLIDE.kt * 0.015 / XC330_T288.torque_constant
+            assert buses[0].motor(15).driving_current() == round(amps / 1e-3)
