@@ -40,7 +40,8 @@ def register(targets: argparse._SubParsersAction) -> None:
     p.add_argument("--checkpoint", type=Path, default=ROOT / "checkpoints" / "bi-vla-default")
     p.add_argument("--task", default="two-target")
     p.add_argument("--iterations", type=int, default=50)
-    p.add_argument("--runtimes", default="torch,openvino", help="comma-separated, in order")
+    p.add_argument("--runtimes", default="torch,openvino,auto",
+                   help="comma-separated, in order (auto: the default runtime)")  # fmt: skip
     p.set_defaults(func=run)
 
 
@@ -149,6 +150,7 @@ def measure(checkpoint: Path, task: str, runtimes: list[str], iterations: int) -
                 with policy_server(checkpoint, runtime, listen[0]):
                     total = round_trip(session, observation, iterations)
                 report[runtime] = {
+                    "runtime_used": policy.runtime.name,
                     "parts_ms": split, "parts_sum_ms": round(sum(split.values()), 3),
                     "round_trip_ms": total,
                     "zenoh_and_queues_ms": round(total - sum(split.values()), 3),
