@@ -10,7 +10,7 @@ import importlib
 
 BENCH_MODULES: tuple[str, ...] = (
     "bivla.deploy.memory",
-    "services.controller.bench",
+    "services.controller.clients.bench",
     "services.evaluation.bench",
     "services.evaluation.roundtrip",
     "services.gateway.bench",

@@ -5,7 +5,7 @@ set_instruction, start("autonomous"), wait for the outcome), carried out by call
 ``Robot.execute`` and ``Robot.tick`` from this thread, which is the robot's loop thread here.
 Chunks come from :class:`LocalPolicyLink` (``Policy.predict`` directly) and the instruction
 embedding from the checkpoint's text encoder, loaded in this process. :class:`TrialRecorder`
-is the robot's :class:`~services.controller.robot.Outputs`: it keeps the events (phases,
+is the robot's :class:`~services.controller.robot.robot.Outputs`: it keeps the events (phases,
 outcome), joint angles downsampled for plots, and the frames of the trials chosen for video.
 
 Times: sim seconds since the episode started unless said otherwise (``wall_s``: wall clock).
@@ -204,7 +204,7 @@ def episode_summary(events: list[Event], episode: str) -> dict[str, Any]:
 
 
 class LocalPolicyLink:
-    """A :class:`~services.controller.robot.PolicyLink` calling ``Policy.predict`` in this
+    """A :class:`~services.controller.robot.robot.PolicyLink` calling ``Policy.predict`` in this
     process. Refused observations are counted (``errors``, ``last_error``) and re-raised as the
     :class:`~bivla.errors.BivlaError` they are, so the robot holds the follower as it would on
     a ``bad_request`` reply."""
@@ -266,7 +266,7 @@ def robot_settings(task: str, condition: str, executor: dict[str, Any] | None = 
     """
     from pydantic import ValidationError
 
-    from services.controller.robot_settings import RobotSettings
+    from services.controller.robot.settings import RobotSettings
 
     unknown = sorted(set(executor or {}) - set(EXECUTOR_FIELDS))
     if unknown:
@@ -306,7 +306,7 @@ class TrialRunner:
         executor: dict[str, Any] | None = None,
         runtime: str = "auto",
     ) -> None:
-        from services.controller.robot import Robot
+        from services.controller.robot.robot import Robot
         from services.policy.inference import Policy
         from services.simulator.tasks import make_task
 
@@ -325,7 +325,7 @@ class TrialRunner:
     def _frame_source(self, workcell: Any, task: str, settings: Any) -> Any:
         """Frames drawn only for the video and the observations (a trial without video draws
         one in ten; the policy sees the same pixels)."""
-        from services.controller.frames import FrameSource
+        from services.controller.sim.frames import FrameSource
 
         recorder = self.recorder
         return FrameSource(

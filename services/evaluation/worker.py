@@ -35,7 +35,7 @@ class Job:
             side by side, their chunk queries answered in one forward pass
             (:mod:`services.evaluation.batch`; 1: one trial at a time).
         executor: chunk-executor settings given to the robot (``requery_s``, ``ensemble``,
-            ``ensemble_m``, ...: :class:`~services.controller.robot_settings.RobotSettings`
+            ``ensemble_m``, ...: :class:`~services.controller.robot.settings.RobotSettings`
             field names); the rest come from ``BIVLA_ROBOT_*`` or the defaults.
     """
 

@@ -6,7 +6,7 @@ import pytest
 
 from bivla.errors import RequestError
 from bivla.messages import ControlAction, ControlRequest
-from services.controller.commands import CommandQueue
+from services.controller.runtime.command_queue import CommandQueue
 
 
 def test_queued_commands_run_on_drain_and_deliver_results() -> None:

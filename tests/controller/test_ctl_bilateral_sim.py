@@ -6,14 +6,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from services.controller.config import ControllerConfig
-from services.controller.controller import FOLLOWER, LEADER, BilateralController
-from services.controller.loop import BilateralLoop
-from services.controller.looptimer import LoopTimer
-from services.controller.models import PlanarGravity
-from services.controller.modes import Mode
-from services.controller.operator import ScriptedOperator
-from services.controller.plant import WorkcellPair
+from services.controller.control.config import ControllerConfig
+from services.controller.control.controller import FOLLOWER, LEADER, BilateralController
+from services.controller.control.loop import BilateralLoop
+from services.controller.control.models import PlanarGravity
+from services.controller.control.modes import Mode
+from services.controller.runtime.looptimer import LoopTimer
+from services.controller.sim.operator import ScriptedOperator
+from services.controller.sim.workcell_pair import WorkcellPair
 from services.simulator.layout import TWO_TARGET
 from services.simulator.planner import JointTrajectory, Waypoint, arm_pose
 from services.simulator.tasks import HOME

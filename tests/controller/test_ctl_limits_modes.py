@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.controller.config import ControllerConfig
-from services.controller.controller import FOLLOWER, LEADER, BilateralController
+from services.controller.control.config import ControllerConfig
+from services.controller.control.controller import FOLLOWER, LEADER, BilateralController
+from services.controller.control.limits import LimitGuard
+from services.controller.control.modes import Mode, ModeMachine
 from services.controller.errors import ControllerError, ModeTransitionError
-from services.controller.limits import LimitGuard
-from services.controller.modes import Mode, ModeMachine
 
 CFG = ControllerConfig()
 POSE = np.array([0.1, -0.3, 0.4, 0.6, 0.005])

@@ -9,12 +9,12 @@ import time
 import numpy as np
 import pytest
 
-from services.controller import cli
-from services.controller.config import ControllerConfig
-from services.controller.controller import BilateralController
+from services.controller.control.config import ControllerConfig
+from services.controller.control.controller import BilateralController
 from services.controller.errors import LoopError
-from services.controller.looptimer import LoopTimer, _longest_run
-from services.controller.teleop import bench_loop, run_episode
+from services.controller.runtime.looptimer import LoopTimer, _longest_run
+from services.controller.teleop import cli
+from services.controller.teleop.episodes import bench_loop, run_episode
 
 
 def test_longest_run() -> None:
@@ -155,7 +155,7 @@ def test_cli_teleop_json(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_fifo_priority_out_of_range() -> None:
-    from services.controller.looptimer import set_fifo_priority
+    from services.controller.runtime.looptimer import set_fifo_priority
 
     with pytest.raises(LoopError, match=r"1\.\.99"):
         set_fifo_priority(0)

@@ -9,11 +9,11 @@ import pytest
 from ctl_synthetic import SyntheticPlant
 
 from bivla.errors import ConfigError
-from services.controller import law
-from services.controller.config import ControllerConfig, MotorConfig
-from services.controller.filters import LowPass, PseudoDifferentiator
-from services.controller.models import FrictionModel, NoGravity, PlanarGravity
-from services.controller.observers import Observers
+from services.controller.control import law
+from services.controller.control.config import ControllerConfig, MotorConfig
+from services.controller.control.filters import LowPass, PseudoDifferentiator
+from services.controller.control.models import FrictionModel, NoGravity, PlanarGravity
+from services.controller.control.observers import Observers
 
 DT = 0.001
 

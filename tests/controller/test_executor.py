@@ -7,7 +7,7 @@ import pytest
 
 from bivla.errors import ConfigError
 from services.controller.errors import ChunkRefused
-from services.controller.executor import ChunkExecutor, ExecutorConfig
+from services.controller.robot.executor import ChunkExecutor, ExecutorConfig
 
 DT = 0.01
 

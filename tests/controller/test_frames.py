@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bivla.messages import Frame, FrameEncoding
-from services.controller.frames import FrameSettings, FrameSource
+from services.controller.sim.frames import FrameSettings, FrameSource
 from services.simulator.tasks import make_task
 from services.simulator.workcell import Workcell
 

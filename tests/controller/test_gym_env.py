@@ -11,7 +11,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from bivla.messages import Frame, FrameEncoding, Observation
-from services.controller.executor import ChunkExecutor
+from services.controller.robot.executor import ChunkExecutor
 
 SHIPPED = Path(__file__).resolve().parents[2] / "checkpoints" / "bi-vla-default"
 

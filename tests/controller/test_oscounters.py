@@ -11,8 +11,8 @@ from multiprocessing import shared_memory
 import numpy as np
 import pytest
 
-from services.controller.looptimer import LoopTimer
-from services.controller.oscounters import (
+from services.controller.runtime.looptimer import LoopTimer
+from services.controller.runtime.oscounters import (
     ThreadCounters,
     parse_cpu_times,
     parse_thread_counters,
@@ -20,7 +20,7 @@ from services.controller.oscounters import (
     read_thread_counters,
     steal_shares,
 )
-from services.controller.shared_state import RECORD, Layout, SharedState
+from services.controller.streaming.shared_state import RECORD, Layout, SharedState
 
 # A comm with spaces and a parenthesis: the fields are counted from the last ")".
 STAT = "4242 (py (loop) x) R 1 2 3 4 5 6 17 8 3 10 11 12 13 14 15 16 17 18 19 20"

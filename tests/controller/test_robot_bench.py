@@ -11,7 +11,7 @@ import pytest
 from loopback import free_port
 
 from bivla.robot_client import EpisodeResult, RobotRefused
-from services.controller.bench import DEMO_SEED, run_episodes
+from services.controller.clients.bench import DEMO_SEED, run_episodes
 
 
 @pytest.mark.slow

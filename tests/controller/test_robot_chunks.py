@@ -18,8 +18,8 @@ from bivla.messages import (
     Outcome,
     RobotMode,
 )
-from services.controller.robot import Robot
-from services.controller.robot_settings import RobotSettings
+from services.controller.robot.robot import Robot
+from services.controller.robot.settings import RobotSettings
 
 
 class Outputs:

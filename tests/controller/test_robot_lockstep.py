@@ -11,9 +11,9 @@ from collections.abc import Iterator
 import numpy as np
 
 from bivla.messages import ActionChunk, ControlAction, ControlRequest, EventKind, RobotMode
-from services.controller.oscounters import ThreadCounters
-from services.controller.robot import SETTLE_TICKS, Robot
-from services.controller.robot_settings import RobotSettings
+from services.controller.robot.robot import SETTLE_TICKS, Robot
+from services.controller.robot.settings import RobotSettings
+from services.controller.runtime.oscounters import ThreadCounters
 
 TELEOP = ControlRequest(mode=RobotMode.TELEOP)
 

@@ -21,7 +21,7 @@ def streamers(pid: int) -> list[int]:
     resource tracker, which unlinks the shared block should the robot crash)."""
     path = Path(f"/proc/{pid}/task/{pid}/children")
     kids = [int(p) for p in path.read_text().split()] if path.exists() else []
-    return [k for k in kids if b"services.controller.streamer" in _cmdline(k)]
+    return [k for k in kids if b"services.controller.streaming.main" in _cmdline(k)]
 
 
 def python_blocks() -> set[str]:

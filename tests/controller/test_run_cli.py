@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from bivla.robot_client import EpisodeResult
-from services.controller.run_cli import _report, chunk_summary, progress_line, summary
+from services.controller.clients.run import _report, chunk_summary, progress_line, summary
 
 
 def result(outcome: str, phases: dict[str, float], reason: str = "", **detail) -> EpisodeResult:

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from bivla.messages import JointSample, RobotMode
-from services.controller.offload import EpisodeSlots, StreamedOutputs
-from services.controller.shared_state import (
+from services.controller.streaming.loop_side import EpisodeSlots, StreamedOutputs
+from services.controller.streaming.shared_state import (
     EPISODE_SLOTS,
     RECORD,
     Layout,

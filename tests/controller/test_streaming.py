@@ -10,10 +10,10 @@ import pytest
 
 from bivla.codec import decode, encode
 from bivla.messages import Frame, FrameEncoding, JointSample, RobotMode
-from services.controller.frames import FrameSettings
-from services.controller.offload import EpisodeSlots, SharedFrameSource, StreamedOutputs
-from services.controller.shared_state import Layout, SharedState, _Header
-from services.controller.streaming import Streamer, run_pumps
+from services.controller.sim.frames import FrameSettings
+from services.controller.streaming.loop_side import EpisodeSlots, SharedFrameSource, StreamedOutputs
+from services.controller.streaming.shared_state import Layout, SharedState, _Header
+from services.controller.streaming.streamer import Streamer, run_pumps
 
 SETTINGS = FrameSettings(32, 24, FrameEncoding.RAW)
 
@@ -114,7 +114,7 @@ def test_a_new_scene_rebuilds_the_renderer_and_hides_old_frames(setup) -> None:
 def test_the_streamers_render_equals_the_loops_own_render() -> None:
     """The streamer recompiles the task's model and draws from qpos alone: the images must be
     those the robot would have drawn itself at that state (gripper camera moves with the arm)."""
-    from services.controller.streaming import MujocoSceneRenderer
+    from services.controller.streaming.streamer import MujocoSceneRenderer
     from services.simulator.cameras import Cameras
     from services.simulator.tasks import make_task
     from services.simulator.workcell import Workcell
@@ -150,7 +150,7 @@ def test_after_a_reset_the_previous_scenes_frames_are_not_shown(setup) -> None:
 
 
 def test_the_in_process_source_forgets_too() -> None:
-    from services.controller.frames import FrameSource
+    from services.controller.sim.frames import FrameSource
     from services.simulator.workcell import Workcell
 
     published: list[Frame] = []

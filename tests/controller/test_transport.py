@@ -14,7 +14,7 @@ from bivla import keys
 from bivla.bus import BusSettings, open_session
 from bivla.errors import NoReplyError
 from bivla.messages import Frame, Observation
-from services.controller.transport import Outbox, PolicyLink
+from services.controller.robot.transport import Outbox, PolicyLink
 
 pytestmark = pytest.mark.network
 

@@ -12,7 +12,7 @@ import yaml
 from bivla.bus import BusSettings
 from bivla.deploy.compose import compose_yaml
 from bivla.deploy.topology import topology
-from services.controller.robot_settings import RobotSettings
+from services.controller.robot.settings import RobotSettings
 from services.gateway.settings import GatewaySettings
 from services.language.settings import LanguageSettings
 from services.policy.settings import PolicySettings

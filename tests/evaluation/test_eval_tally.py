@@ -166,7 +166,7 @@ def test_an_empty_condition_is_reported_with_zero_trials() -> None:
 
 
 def test_the_tally_agrees_with_bivla_run() -> None:
-    from services.controller.run_cli import summary
+    from services.controller.clients.run import summary
 
     trials = [judged("up", i, s) for i, s in enumerate(SCRIPTS)]
     counted = tally(trials)

@@ -1,0 +1,1 @@
+"""Programs that drive a running robot service over Zenoh: ``bivla run``, ``bivla bench robot``."""
