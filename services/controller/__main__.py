@@ -1,7 +1,7 @@
 import sys
 
 from bivla.errors import BivlaError
-from services.controller.robot.main import main
+from services.controller.robot.cli import main
 
 try:
     sys.exit(main())

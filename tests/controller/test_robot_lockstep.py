@@ -11,7 +11,8 @@ from collections.abc import Iterator
 import numpy as np
 
 from bivla.messages import ActionChunk, ControlAction, ControlRequest, EventKind, RobotMode
-from services.controller.robot.robot import SETTLE_TICKS, Robot
+from services.controller.robot.core import SETTLE_TICKS
+from services.controller.robot.robot import Robot
 from services.controller.robot.settings import RobotSettings
 from services.controller.runtime.oscounters import ThreadCounters
 

@@ -1,11 +1,16 @@
-"""``bivla robot``: run the robot service (simulator + 1 kHz bilateral controller)."""
+"""``bivla robot`` / ``python -m services.controller``: run the robot service (simulator + 1 kHz
+bilateral controller). Flags -> :class:`RobotSettings` -> :func:`~.main.serve`."""
 
 from __future__ import annotations
 
 import argparse
+import logging
+from collections.abc import Sequence
 from pathlib import Path
 
-from bivla.cli.bus_args import add_bus_arguments
+from bivla.cli.bus_args import add_bus_arguments, bus_settings_from
+from bivla.settings import load_settings
+from services.controller.robot.settings import RobotSettings
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,7 +43,34 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=_run)
 
 
-def _run(args: argparse.Namespace) -> int:
-    from services.controller.robot.main import serve
+def settings_from(args: argparse.Namespace) -> RobotSettings:
+    """The robot's settings: ``BIVLA_ROBOT_*`` from the environment, the flags given over them."""
+    return load_settings(
+        RobotSettings,
+        robot=args.robot,
+        clock=args.clock,
+        task=args.task,
+        condition=args.condition,
+        seed=args.seed,
+    )
 
-    return serve(args)
+
+def _run(args: argparse.Namespace) -> int:
+    from services.controller.robot.main import serve  # the simulator and zenoh: not for --help
+
+    return serve(settings_from(args), bus_settings_from(args), args.stats_out)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m services.controller",
+        description="The robot service: simulator + 1 kHz "
+        "bilateral controller on the Zenoh network.",
+    )
+    add_arguments(parser)
+    parser.add_argument("--log-level", default="INFO")
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s"
+    )
+    return _run(args)

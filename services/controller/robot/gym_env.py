@@ -34,7 +34,7 @@ from bivla.messages import FrameEncoding
 from bivla.messages.robot import MAX_STATE_ABS
 from services.controller.control.controller import FOLLOWER
 from services.controller.control.modes import Mode
-from services.controller.robot.robot import SETTLE_TICKS
+from services.controller.robot.core import SETTLE_TICKS
 from services.controller.robot.settings import RobotSettings
 from services.controller.runtime.looptimer import ClockMode, LoopTimer
 from services.controller.sim.frames import FrameSettings, encode_frame

@@ -1,23 +1,20 @@
-"""Entry point of the robot service: settings -> session -> declarations -> 1 kHz loop.
+"""The robot service's wiring: settings -> session -> declarations -> 1 kHz loop.
 
-Run as ``python -m services.controller`` or ``bivla robot``.
+:func:`serve` takes typed settings; :mod:`services.controller.robot.cli` reads them from the flags
+(``python -m services.controller``, ``bivla robot``).
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import logging
 import sys
-from collections.abc import Sequence
+from pathlib import Path
 
 from bivla import keys
 from bivla.bus import BusSettings, Presence, Service, open_session
-from bivla.cli.bus_args import bus_settings_from
 from bivla.lifecycle import shutdown_on_signals
 from bivla.messages import ControlRequest
-from bivla.settings import load_settings
-from services.controller.robot.cli import add_arguments
 from services.controller.robot.robot import Robot
 from services.controller.robot.settings import RobotSettings
 from services.controller.robot.transport import ControlHandler, Outbox, PolicyLink
@@ -28,16 +25,9 @@ log = logging.getLogger("bivla.robot")
 SWITCH_INTERVAL_S = 1e-4
 
 
-def serve(args: argparse.Namespace) -> int:
-    settings = load_settings(
-        RobotSettings,
-        robot=args.robot,
-        clock=args.clock,
-        task=args.task,
-        condition=args.condition,
-        seed=args.seed,
-    )
-    bus: BusSettings = bus_settings_from(args)
+def serve(settings: RobotSettings, bus: BusSettings, stats_out: Path | None = None) -> int:
+    """Run the robot on the network until SIGINT/SIGTERM; at exit write the run's figures to
+    ``stats_out`` (JSON) when given. Returns the exit status (0)."""
     # Another thread holding the GIL delays the 1 kHz thread by up to the switch interval
     # (5 ms by default); 0.1 ms keeps that under the tick budget.
     sys.setswitchinterval(SWITCH_INTERVAL_S)
@@ -81,8 +71,8 @@ def serve(args: argparse.Namespace) -> int:
             robot.close()
             policy.close()
             outbox.close()
-            if args.stats_out is not None:
-                write_json(args.stats_out, _stats(robot, outbox, policy, streamer))
+            if stats_out is not None:
+                write_json(stats_out, _stats(robot, outbox, policy, streamer))
     return 0
 
 
@@ -102,18 +92,3 @@ def _stats(robot: Robot, outbox: Outbox, policy: PolicyLink, streamer: StreamerP
     return run_stats(robot.timer.stats(), published, dropped, policy.round_trips_ms,
                      policy.failures, robot.watchdog_holds, robot.episodes_run,
                      robot.loop_counters)  # fmt: skip
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m services.controller",
-        description="The robot service: simulator + 1 kHz "
-        "bilateral controller on the Zenoh network.",
-    )
-    add_arguments(parser)
-    parser.add_argument("--log-level", default="INFO")
-    args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s"
-    )
-    return serve(args)

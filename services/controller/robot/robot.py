@@ -1,423 +1,144 @@
-"""The robot: one simulated leader/follower workcell under 1 kHz bilateral control.
-
-:class:`Robot` owns the simulator and the controller and is driven from one thread (the loop):
-``run(stop)`` paces ticks, executes queued control commands between ticks, publishes every
-joint sample, camera frames every camera period and events through an :class:`Outputs`, and in
-``autonomous`` episodes feeds the chunk executor from a :class:`PolicyLink`. Nothing here
-imports zenoh: :mod:`services.controller.robot.transport` supplies the outputs and links.
-"""
+"""The robot: :class:`~services.controller.robot.core.RobotCore` (state, loop, outputs) and
+what its control commands do: reset, start, stop, e-stop, clear-fault and set-instruction. They
+run on the loop thread between ticks; a refused command raises
+:class:`~bivla.errors.RequestError` (with a code) and changes nothing. Nothing here imports
+zenoh: :mod:`services.controller.robot.transport` supplies the outputs and links."""
 
 from __future__ import annotations
 
-import collections
 import dataclasses
-import logging
-import threading
 import time
-from collections.abc import Callable
-from typing import Any, Final, Protocol
 
-import numpy as np
-
-from bivla.errors import BivlaError
-from bivla.messages import (
-    ActionChunk,
-    ControlAction,
-    ControlRequest,
-    Event,
-    EventKind,
-    Frame,
-    JointSample,
-    Observation,
-    Outcome,
-    RobotStatus,
-)
-from services.controller.control.controller import FOLLOWER, LEADER
+from bivla.errors import BivlaError, RequestError
+from bivla.messages import ControlAction, ControlRequest, EventKind, Outcome, RobotStatus
 from services.controller.control.modes import Mode
-from services.controller.robot.commands import RobotCommands
-from services.controller.robot.episode import (
-    AutonomousEpisode,
-    Episode,
-    Progress,
-)
-from services.controller.robot.executor import ChunkExecutor
-from services.controller.robot.settings import RobotSettings
-from services.controller.runtime.command_queue import CommandQueue
-from services.controller.runtime.loopthread import LoopThread, frozen_heap
-from services.controller.runtime.looptimer import ClockMode, LoopTimer
-from services.controller.runtime.oscounters import ThreadCounters
-from services.controller.sim.frames import FrameSettings, FrameSource
-from services.controller.sim.scene import Scene, load_scene
-
-log = logging.getLogger(__name__)
-
-SETTLE_TICKS: Final = 100
-"""Ticks (0.1 s, the follower holding) a lockstep robot runs right after a reset, rounded up so
-the next episode starts on a camera frame. A lockstep scene then waits, frozen, for its start:
-the ticks between a reset and a start do not depend on how fast the commands arrive, so an
-episode's outcome depends only on (policy, task, condition, seed) -- over Zenoh (`bivla run`)
-as in-process (`bivla eval`)."""
-IDLE_FRAME_LOOPS: Final = 100
-"""A waiting lockstep scene re-sends its last frames every this many loop passes (0.1 s of wall
-time), so a viewer that joins between episodes sees the scene."""
+from services.controller.robot.core import Instruction, RobotCore
+from services.controller.robot.episode import AutonomousEpisode, EpisodeInfo, TeleopEpisode
+from services.controller.sim.scene import load_scene
 
 
-class Outputs(Protocol):
-    """Where the robot's messages go (a Zenoh publisher thread, or a list in tests)."""
+class Robot(RobotCore):
+    """The robot service's logic: the loop of :class:`RobotCore` and the command handlers."""
 
-    def joints(self, sample: JointSample) -> None: ...
-    def frame(self, frame: Frame) -> None: ...
-    def event(self, event: Event) -> None: ...
+    def execute(self, action: ControlAction, request: ControlRequest) -> RobotStatus:
+        """Carry out one control command; raises :class:`RequestError` to refuse it."""
+        handlers = {
+            ControlAction.RESET: self._reset,
+            ControlAction.START: self._start,
+            ControlAction.STOP: self._stop,
+            ControlAction.ESTOP: self._estop,
+            ControlAction.CLEAR_FAULT: self._clear_fault,
+            ControlAction.SET_INSTRUCTION: self._set_instruction,
+            ControlAction.STATUS: lambda r: None,
+        }
+        handlers[action](request)
+        return self._publish_status()
 
-
-class FrameSourceLike(Protocol):
-    """What the robot needs of a frame source (:class:`FrameSource`, or the streamer's
-    :class:`~services.controller.streaming.loop_side.SharedFrameSource`)."""
-
-    def capture(self, episode: str | None) -> None: ...
-    def latest(self) -> dict[str, Frame]: ...
-    def available(self) -> int: ...
-    def forget(self) -> None: ...
-    def close(self) -> None: ...
-
-
-FrameFactory = Callable[[Any, str, FrameSettings], FrameSourceLike]
-"""(workcell, task name, frame settings) -> the frame source of a new scene."""
-
-
-class PolicyLink(Protocol):
-    """How chunks are asked for. ``submit`` must not block (realtime); ``request`` blocks."""
-
-    def submit(
-        self, observation: Observation, done: Callable[[ActionChunk | None, str | None], None]
-    ) -> None: ...
-    def request(self, observation: Observation, timeout: float) -> ActionChunk: ...
-
-
-class Robot(RobotCommands):
-    """The robot service's logic. See the module docstring; all methods but :meth:`submit`
-    and :meth:`status_snapshot` belong to the loop thread."""
-
-    def __init__(
-        self,
-        settings: RobotSettings,
-        outputs: Outputs,
-        policy: PolicyLink | None = None,
-        frames: FrameFactory | None = None,
-        frames_wanted: Callable[[], bool] | None = None,
-        joints_every: int = 1,
-    ) -> None:
-        """``frames`` builds each scene's frame source (default: render in this process, on
-        the loop thread in lockstep and on a render thread in realtime). ``frames_wanted``
-        (lockstep, default frame source): whether anyone takes the frames now; while it says
-        no, a frame is drawn only for an observation (the same pixels, a tenth of the cost).
-        ``joints_every``: give ``outputs`` the joint sample of one tick in this many (an
-        evaluation keeps 20 Hz; the service publishes every tick)."""
-        self.settings = settings
-        self._joints_every = max(1, int(joints_every))
-        self._frames_factory = frames
-        self._frames_wanted = frames_wanted
-        self.outputs = outputs
-        self.policy = policy
-        self.commands = CommandQueue()
-        self.timer = LoopTimer(
-            ClockMode.REALTIME, capacity=120_000, spin_margin=settings.spin_margin()
-        )
-        self.executor = ChunkExecutor(settings.executor())
-        self.seq = 0
-        self.episode: Episode | None = None
-        self.episodes_run = 0
-        self.watchdog_holds = 0
-        self.loop_counters: ThreadCounters | None = None
-        """What the OS did to the loop thread during the last :meth:`run` (after it ends)."""
-        self.policy_model: str | None = None
-        self.last_outcome: Outcome | None = None
-        self.instruction: tuple[str, np.ndarray | None, str | None] | None = None
-        # (episode asked for, chunk or None, error, round trip ms) from the policy link's thread
-        self._chunks: collections.deque[
-            tuple[AutonomousEpisode, ActionChunk | None, str | None, float]
-        ] = collections.deque()
-        self._last_mode: Mode | None = None
-        self._status: RobotStatus | None = None
-        self._frame_every = max(1, round(settings.camera_period_s / 0.001))
-        self.scene: Scene = load_scene(settings.task, settings.condition, settings.seed, self.timer)
-        self.frames = self._frame_source()
-        self.settle()
-        self._publish_status()
-
-    # -- public, any thread -----------------------------------------------------------------
-    def submit(self, action: ControlAction, request: ControlRequest):
-        """Queue a control command for the loop thread; returns a future of RobotStatus."""
-        return self.commands.submit(action, request)
-
-    def refuse_commands(self) -> None:
-        """Once the loop has stopped for good: queued and later commands are refused at once
-        (``unavailable``), so no control request waits for a loop that will not run."""
-        self.commands.close("the robot is shutting down")
-
-    def status_snapshot(self) -> RobotStatus:
-        """The status as of the last tick (safe from any thread)."""
-        return self._status  # type: ignore[return-value]
-
-    # -- the loop ---------------------------------------------------------------------------
-    def run(
-        self,
-        stop: threading.Event,
-        max_ticks: int | None = None,
-        progress: Callable[[], None] | None = None,
-    ) -> None:
-        """Tick until ``stop`` is set (or ``max_ticks`` loop passes ran); ``progress`` is called
-        every 100 passes (the service's heartbeat). A lockstep robot does not tick between
-        episodes: its scene waits, settled by the reset, for the start."""
-        timer, ticks, s = self.timer, 0, self.settings
-        thread = LoopThread(s.loop_nice, s.loop_cpu)
-        with frozen_heap(s.clock == "realtime"):
-            timer.start()
-            try:
-                while not stop.is_set() and (max_ticks is None or ticks < max_ticks):
-                    self._loop_pass(ticks)
-                    ticks += 1
-                    if progress is not None and ticks % 100 == 0:
-                        progress()
-                    if ticks % 1000 == 0:
-                        thread.refresh()
-            finally:
-                self.loop_counters = thread.counters()
-
-    def _loop_pass(self, ticks: int) -> None:
-        """Wait for the tick's deadline, run queued commands, then tick (or, a lockstep scene
-        waiting for its start, only look after it)."""
-        s, timer = self.settings, self.timer
-        lockstep = s.clock == "lockstep" and self.episode is not None
-        timer.mode = ClockMode.LOCKSTEP if lockstep else ClockMode.REALTIME
-        timer.wait()
-        self.commands.drain(self.execute)
-        if s.clock == "lockstep" and self.episode is None:
-            self._wait_for_start(resend_frames=ticks % IDLE_FRAME_LOOPS == 0)
-        else:
-            self.tick()
-        timer.done()
-
-    def tick(self) -> None:
-        """One 1 kHz period: leader side, controller + physics, outputs, judge."""
-        progress = Progress()
-        episode = self.episode
-        if isinstance(episode, AutonomousEpisode):
-            self._feed_executor(episode)
-        if episode is not None:
-            episode.before_tick(progress)
-        self.scene.loop.tick()
-        self.seq += 1
-        if episode is not None:
-            episode.after_tick(progress)
-        self._publish_tick()
-        self._report(progress)
-
-    def _publish_tick(self) -> None:
-        episode = self.episode
-        episode_id = episode.info.id if episode is not None else None
-        if self.seq % self._joints_every == 0:
-            self._publish_joints(episode_id)
-        if self.seq % self._frame_every == 0:
-            self.frames.capture(episode_id)
-        self._note_mode()
-
-    def _publish_joints(self, episode_id: str | None) -> None:
-        controller = self.scene.controller
-        self.outputs.joints(
-            JointSample(
-                time=self.scene.workcell.time,
-                seq=self.seq,
-                mode=controller.mode,
-                leader=controller.joint_state(LEADER),
-                follower=controller.joint_state(FOLLOWER),
-                episode=episode_id,
-                wall_time=time.time(),
-            )
-        )
-
-    def _note_mode(self) -> None:
-        """A ``mode_changed`` event (and a new status) when the controller's mode changed."""
-        controller = self.scene.controller
-        if controller.mode is not self._last_mode:
-            self._last_mode = controller.mode
-            self._event(
-                EventKind.MODE_CHANGED,
-                mode=controller.mode,
-                reason=controller.fault_reason or "",
-            )
-            self._publish_status()
-
-    def _wait_for_start(self, resend_frames: bool) -> None:
-        """A loop pass of a waiting lockstep scene: no tick, only mode changes and (when told)
-        the last frames again, outside any episode."""
-        self._note_mode()
-        if resend_frames:
-            for frame in self.frames.latest().values():
-                self.outputs.frame(dataclasses.replace(frame, episode=None))
-
-    def settle(self) -> None:
-        """Lockstep only: tick :data:`SETTLE_TICKS` idle (or a few more, so the next episode
-        starts on a camera frame: its first observation shows the new scene)."""
-        if self.settings.clock != "lockstep":
-            return
-        for _ in range(SETTLE_TICKS + (-(self.seq + SETTLE_TICKS)) % self._frame_every):
-            self.tick()
-
-    def _report(self, progress: Progress) -> None:
-        for phase, _ in progress.phases:
-            self._event(EventKind.PHASE, phase=phase)
-        if progress.watchdog:
-            self.watchdog_holds += progress.new_hold
-            self._event(EventKind.WATCHDOG, reason=progress.watchdog)
-        controller = self.scene.controller
-        if controller.mode is Mode.FAULT and self.episode is not None:
-            self._event(EventKind.FAULT, reason=controller.fault_reason or "fault")
-            self._end_episode(Outcome.FAULT, controller.fault_reason or "fault")
-        elif progress.outcome is not None:
-            self._end_episode(progress.outcome, progress.reason)
-        if progress.phases:
-            self._publish_status()
-
-    # -- autonomous -------------------------------------------------------------------------
-    def _feed_executor(self, episode: AutonomousEpisode) -> None:
-        while self._chunks:
-            asked_by, *reply = self._chunks.popleft()
-            if asked_by is episode:  # a late reply to an earlier episode is dropped
-                self._receive(episode, *reply)
-        if self.frames.available() < 2:
-            # A new scene's render thread has not drawn yet (realtime): ask on a later tick.
-            self.frames.capture(episode.info.id)
-            if self.frames.available() < 2:
-                return
-        observation = episode.want_request()
-        if observation is None:
-            return
-        if self.policy is None:
-            self._receive(episode, None, "no policy link")
-        elif self.settings.clock == "lockstep":
-            self._request_blocking(episode, observation)
-        else:
-            sent = time.perf_counter()
-            self.policy.submit(
-                observation,
-                lambda c, e: self._chunks.append(
-                    (episode, c, e, (time.perf_counter() - sent) * 1e3)
-                ),
-            )
-
-    def _request_blocking(self, episode: AutonomousEpisode, observation: Observation) -> None:
-        sent = time.perf_counter()
-        try:
-            chunk = self.policy.request(observation, self.settings.policy_timeout_s)
-        except BivlaError as exc:
-            self._receive(episode, None, str(exc))
-            return
-        self._receive(episode, chunk, None, (time.perf_counter() - sent) * 1e3)
-
-    def _receive(
-        self,
-        episode: AutonomousEpisode,
-        chunk: ActionChunk | None,
-        error: str | None,
-        round_trip_ms: float | None = None,
-    ) -> None:
-        if chunk is None:
-            log.warning("policy request failed: %s", error)
-        else:
-            self.policy_model = chunk.model_id
-        episode.receive(chunk, round_trip_ms, error)
-
-    def build_observation(self, now: float, seq: int) -> Observation:
-        """The policy's view now: follower state, latest frames, instruction embedding."""
-        frames = self.frames.latest()
-        text, embedding, encoder = self.instruction or ("", None, None)
-        return Observation(
-            robot=self.settings.robot,
-            episode=self.episode.info.id if self.episode else "",
-            seq=seq,
-            time=now,
-            follower=self.scene.controller.joint_state(FOLLOWER),
-            overhead=frames["overhead"],
-            gripper=frames["gripper"],
-            instruction=text,
-            embedding=embedding,
-            encoder=encoder,
-        )
-
-    # -- helpers (the command handlers of RobotCommands use them too) ---------------------
-    def _end_episode(self, outcome: Outcome, reason: str) -> None:
-        episode = self.episode
-        if episode is None:
-            return
-        episode.close()
-        self.episode = None
-        self.last_outcome = outcome
-        if self.scene.controller.mode in (Mode.TELEOP, Mode.AUTONOMOUS):
-            self.scene.controller.set_mode(Mode.HOLD)
-        self._event(
-            EventKind.EPISODE_ENDED,
-            episode=episode.info.id,
-            outcome=outcome,
-            reason=reason,
-            detail={
-                **episode.info.detail(),
-                "duration": round(episode.now(), 3),
-                **episode.stats(),
-            },
-        )
-        self._publish_status()
-
-    def _event(self, kind: EventKind, episode: str | None = None, **fields) -> None:
-        if episode is None and self.episode is not None:
-            episode = self.episode.info.id
-        self.outputs.event(
-            Event(
-                time=self.scene.workcell.time,
-                wall_time=time.time(),
-                robot=self.settings.robot,
-                kind=kind,
-                episode=episode,
-                **fields,
-            )
-        )
-
-    def _publish_status(self) -> RobotStatus:
-        scene, episode = self.scene, self.episode
-        controller = scene.controller
-        text, _, encoder = self.instruction or (None, None, None)
-        self._status = RobotStatus(
-            robot=self.settings.robot,
-            mode=controller.mode,
-            clock=self.settings.clock,
-            sim_time=scene.workcell.time,
-            task=scene.info.task,
-            condition=scene.info.condition,
-            seed=scene.info.seed,
-            episode=episode.info.id if episode else None,
-            phase=episode.phase if episode else None,
-            instruction=text or scene.info.instruction,
-            encoder=encoder,
-            last_outcome=self.last_outcome,
-            policy_model=self.policy_model,
-            fault_reason=controller.fault_reason,
-        )
-        return self._status
-
-    def _frame_source(self) -> FrameSourceLike:
-        scene, settings = self.scene, self.settings.frame_settings()
-        if self._frames_factory is not None:
-            return self._frames_factory(scene.workcell, scene.info.task, settings)
-        wanted = self._frames_wanted
-        return FrameSource(
-            scene.workcell,
-            settings,
-            self.outputs.frame,
-            asynchronous=self.settings.clock == "realtime",
-            eager=None if wanted is None else lambda _seq: wanted(),
-        )
-
-    def close(self) -> None:
+    def _reset(self, request: ControlRequest) -> None:
         if self.episode is not None:
-            self._end_episode(Outcome.STOPPED, "robot shutting down")
-        self.frames.close()
+            raise RequestError(
+                f"episode {self.episode.info.id} is running; stop it first", code="busy"
+            )
+        self._refuse_in_fault("reset")
+        task = request.task or self.scene.info.task
+        condition = request.condition or self.scene.info.condition
+        seed = 0 if request.seed is None else request.seed
+        if seed < 0:
+            raise RequestError(f"seed must be >= 0, got {seed}")
+        if request.time_limit is not None and not request.time_limit > 0:
+            raise RequestError(f"time_limit must be > 0 s, got {request.time_limit}")
+        try:
+            scene = load_scene(task, condition, seed, self.timer, previous=self.scene)
+        except BivlaError as exc:
+            raise RequestError(str(exc)) from None
+        if scene.workcell is not self.scene.workcell:
+            self.frames.close()
+            self.scene = scene
+            self.frames = self._frame_source()
+        else:
+            self.scene = scene
+            self.frames.forget()  # the last frames show the previous scene
+        if request.time_limit is not None:
+            self.scene.info = dataclasses.replace(self.scene.info, time_limit=request.time_limit)
+        self.instruction = None
+        self._last_mode = None
+        detail = {"task": task, "condition": condition, "seed": seed}
+        self._event(EventKind.RESET, detail={**detail, "time_limit": self.scene.info.time_limit})
+        self.settle()
+
+    def _start(self, request: ControlRequest) -> None:
+        mode = request.mode or Mode.TELEOP
+        if self.episode is not None:
+            raise RequestError(f"episode {self.episode.info.id} is already running", code="busy")
+        self._refuse_in_fault("start an episode")
+        if mode not in (Mode.TELEOP, Mode.AUTONOMOUS):
+            raise RequestError(f"an episode runs in teleop or autonomous, not {mode.value}")
+        if self.scene.used:
+            raise RequestError("this scene already ran an episode; reset it first", code="conflict")
+        if mode is Mode.AUTONOMOUS and self.policy is None:
+            raise RequestError(
+                "no policy link: autonomous episodes need a policy service", code="unavailable"
+            )
+        self.scene.used = True
+        self.episodes_run += 1
+        info = self._episode_info(mode)
+        if mode is Mode.TELEOP:
+            self.episode = TeleopEpisode(self.scene, info)
+        else:
+            self._chunks.clear()
+            self.episode = AutonomousEpisode(
+                self.scene,
+                info,
+                self.executor,
+                self.build_observation,
+                self.settings.stale_timeout_s,
+                hold_timeout_s=self.settings.hold_timeout_s,
+            )
+        self._event(EventKind.EPISODE_STARTED, detail=info.detail())
+
+    def _episode_info(self, mode: Mode) -> EpisodeInfo:
+        ep = self.scene.info
+        text = self.instruction.text if self.instruction else ep.instruction
+        stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime())
+        episode_id = f"{stamp}-{ep.task}-{ep.condition}-s{ep.seed}-{self.episodes_run:04d}"
+        return EpisodeInfo(
+            episode_id, mode, ep.task, ep.condition, ep.seed, text, self.scene.workcell.time
+        )
+
+    def _stop(self, request: ControlRequest) -> None:
+        if self.episode is None:
+            raise RequestError("no episode is running", code="conflict")
+        self._end_episode(Outcome.STOPPED, "stopped by request")
+
+    def _estop(self, request: ControlRequest) -> None:
+        self.scene.controller.fault("e-stop")
+        self._event(EventKind.FAULT, reason="e-stop")
+        if self.episode is not None:
+            self._end_episode(Outcome.FAULT, "e-stop")
+
+    def _clear_fault(self, request: ControlRequest) -> None:
+        if self.scene.controller.mode is not Mode.FAULT:
+            raise RequestError("the robot is not in fault", code="conflict")
+        self.scene.controller.reset_fault()
+        self._event(EventKind.FAULT_CLEARED)
+
+    def _set_instruction(self, request: ControlRequest) -> None:
+        if not request.text:
+            raise RequestError("set_instruction needs a non-empty text")
+        if request.embedding is not None and not request.encoder:
+            raise RequestError("an embedding needs the name of its encoder")
+        self.instruction = Instruction(request.text, request.embedding, request.encoder)
+        self._event(
+            EventKind.INSTRUCTION,
+            reason=request.text,
+            detail={"encoder": request.encoder or "", "id": request.instruction_id or ""},
+        )
+
+    def _refuse_in_fault(self, what: str) -> None:
+        controller = self.scene.controller
+        if controller.mode is Mode.FAULT:
+            raise RequestError(
+                f"cannot {what}: the robot is in fault ({controller.fault_reason});"
+                " clear the fault first",
+                code="fault",
+            )
