@@ -4,7 +4,7 @@ Importing this package sets ``MUJOCO_GL`` (egl, else osmesa; see :mod:`.gl`) bef
 imports ``mujoco``. Public API (stable; units: rad, rad/s, N*m; gripper m, m/s, N; arm arrays are
 (5,) in :data:`bivla.joints.JOINT_NAMES` order):
 
-* :mod:`.workcell` -- ``Workcell.load(task_name)`` / ``Workcell.for_layout(layout)``: ``model``,
+* :mod:`.workcell` -- ``Workcell.for_layout(layout)`` (or a task's ``build_workcell()``): ``model``,
   ``data``, ``step(n=1)`` (1 ms each), ``time``, ``forward()``, ``reset()``, ``ball(name) ->
   BallPose(pos, quat, vel)``, ``set_ball(name, pos)``, ``ball_names()``, ``touching(geom) ->
   set[str]``, ``sim_state(ball) -> judge.SimState``, ``check()`` (raises ``SceneError`` on NaN or

@@ -109,7 +109,7 @@ def run_check(options: CheckOptions | None = None) -> dict[str, Any]:
             report["scenes"][name] = check_scene(name)
         except SceneError as exc:
             report["scenes"][name] = {"ok": False, "error": str(exc)}
-    cell = Workcell.load("three-ball")
+    cell = make_task("three-ball").build_workcell()
     make_task("three-ball").reset(cell, "up", seed=0)
     report["render_ms"] = {
         "policy": render_ms(cell, opts.policy_size, opts.frames),

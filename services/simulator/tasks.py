@@ -1,9 +1,9 @@
 """The paper's three tasks as dm_control-style task objects, selected by name.
 
-A task knows its scene :class:`~services.simulator.layout.Layout`, its conditions (``up``,
-``down``), the operator instruction of each condition, its time limit, and how to reset a
-:class:`~services.simulator.workcell.Workcell` for a condition and a seed (small random offsets
-of the balls and of the arms' start pose).
+A task knows its scene :class:`~services.simulator.layout.Layout` and builds its
+:class:`~services.simulator.workcell.Workcell` from it, its conditions (``up``, ``down``), the
+operator instruction of each condition, its time limit, and how to reset a workcell for a
+condition and a seed (small random offsets of the balls and of the arms' start pose).
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, ClassVar, Final
+from typing import ClassVar, Final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,9 +28,7 @@ from services.simulator.layout import (
     Layout,
     Spot,
 )
-
-if TYPE_CHECKING:
-    from services.simulator.workcell import Workcell
+from services.simulator.workcell import Workcell
 
 CONDITIONS: Final = ("up", "down")
 HOME: Final = np.array([*inverse(np.array([0.14, 0.0, 0.16]), 1.2), 0.0])
@@ -92,6 +90,11 @@ class Task(ABC):
         """Spot centres (m) of the other balls, in ``layout.balls[1:]`` order."""
         del condition
         return ()
+
+    def build_workcell(self) -> Workcell:
+        """A new workcell of this task's scene (its :attr:`layout`); the physics knows no task,
+        as dm_control's ``Physics`` does not."""
+        return Workcell.for_layout(self.layout)
 
     def reset(self, workcell: Workcell, condition: str, seed: int) -> Episode:
         """Reset ``workcell`` for ``condition``: balls on their spots, both arms at a start pose

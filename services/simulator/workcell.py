@@ -138,13 +138,6 @@ class Workcell:
         """Compile ``layout``'s scene."""
         return cls(build_model(layout), layout)
 
-    @classmethod
-    def load(cls, task: str) -> Workcell:
-        """The workcell of the task called ``task`` (see ``tasks.TASKS``)."""
-        from services.simulator.tasks import make_task
-
-        return cls.for_layout(make_task(task).layout)
-
     @property
     def time(self) -> float:
         """Simulation time (s)."""

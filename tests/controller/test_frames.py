@@ -16,7 +16,7 @@ SETTINGS = FrameSettings(64, 36, FrameEncoding.RAW)
 
 @pytest.fixture()
 def cell() -> Workcell:
-    cell = Workcell.load("two-target")
+    cell = make_task("two-target").build_workcell()
     make_task("two-target").reset(cell, "up", seed=0)
     return cell
 

@@ -76,7 +76,7 @@ def test_the_shipped_policy_drives_an_env_to_an_outcome() -> None:
     from services.policy.inference import Policy
 
     policy, encoder = Policy.load(SHIPPED), create_encoder("minilm")
-    env = gymnasium.make("bivla/TwoTarget-v0")
+    env = gymnasium.make("bivla.gym:bivla/TwoTarget-v0")  # registers itself, in any test order
     try:
         obs, info = env.reset(seed=100, options={"condition": "down"})
         embedding = np.asarray(encoder.encode([obs["task"]])[0], np.float32)

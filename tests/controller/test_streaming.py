@@ -117,9 +117,8 @@ def test_the_streamers_render_equals_the_loops_own_render() -> None:
     from services.controller.streaming.streamer import MujocoSceneRenderer
     from services.simulator.cameras import Cameras
     from services.simulator.tasks import make_task
-    from services.simulator.workcell import Workcell
 
-    cell = Workcell.load("two-source")
+    cell = make_task("two-source").build_workcell()
     make_task("two-source").reset(cell, "down", 3)
     cell.follower.set_state(cell.follower.angles() + 0.2)
     cell.step(50)
@@ -151,10 +150,12 @@ def test_after_a_reset_the_previous_scenes_frames_are_not_shown(setup) -> None:
 
 def test_the_in_process_source_forgets_too() -> None:
     from services.controller.sim.frames import FrameSource
-    from services.simulator.workcell import Workcell
+    from services.simulator.tasks import make_task
 
     published: list[Frame] = []
-    source = FrameSource(Workcell.load("two-target"), SETTINGS, published.append, False)
+    source = FrameSource(
+        make_task("two-target").build_workcell(), SETTINGS, published.append, False
+    )
     try:
         source.capture(None)
         assert len(source.latest()) == 2

@@ -11,6 +11,6 @@ from services.simulator.workcell import Workcell
 @pytest.fixture(scope="module")
 def two_target() -> Workcell:
     """A compiled Two-Target workcell, reset to ``up``, seed 0."""
-    cell = Workcell.load("two-target")
+    cell = make_task("two-target").build_workcell()
     make_task("two-target").reset(cell, "up", seed=0)
     return cell

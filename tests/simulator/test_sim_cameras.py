@@ -13,7 +13,7 @@ from services.simulator.workcell import Workcell
 
 @pytest.fixture(scope="module")
 def cell() -> Workcell:
-    cell = Workcell.load("three-ball")
+    cell = make_task("three-ball").build_workcell()
     make_task("three-ball").reset(cell, "up", seed=0)
     return cell
 

@@ -15,6 +15,7 @@ import pytest
 
 from services.simulator import kinematics
 from services.simulator.errors import UnreachableError
+from services.simulator.tasks import make_task
 from services.simulator.workcell import Workcell
 
 REFERENCE = [
@@ -63,7 +64,7 @@ REFERENCE = [
 
 @pytest.fixture(scope="module")
 def cell() -> Workcell:
-    return Workcell.load("two-target")
+    return make_task("two-target").build_workcell()
 
 
 @pytest.mark.parametrize(("angles", "bodies", "gravity"), REFERENCE)

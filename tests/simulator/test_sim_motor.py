@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from services.simulator.motor import XM430_W350, MotorModel
+from services.simulator.tasks import make_task
 from services.simulator.workcell import Workcell
 
 
@@ -34,7 +35,7 @@ def test_actuator_ctrlrange_is_the_saturation(two_target: Workcell) -> None:
 
 
 def test_arm_current_command_reaches_ctrl_saturated() -> None:
-    cell = Workcell.load("two-target")
+    cell = make_task("two-target").build_workcell()
     cell.follower.set_current(np.array([1.0, 5.0, 0.0, 0.0, -3.0]))
     np.testing.assert_allclose(cell.follower.commanded_current(), [1.0, 2.3, 0.0, 0.0, -1.4])
     assert cell.data.actuator("follower/joint1").ctrl[0] == pytest.approx(XM430_W350.kt)

@@ -27,7 +27,7 @@ def test_scene_compiles_and_steps_one_second_cleanly(task_name: str) -> None:
 
 
 def test_unpowered_arm_falls_but_stays_finite() -> None:
-    cell = Workcell.load("two-source")
+    cell = make_task("two-source").build_workcell()
     make_task("two-source").reset(cell, "down", seed=0)
     start = cell.follower.angles()
     cell.step(1000)
@@ -36,7 +36,7 @@ def test_unpowered_arm_falls_but_stays_finite() -> None:
 
 
 def test_check_reports_nan() -> None:
-    cell = Workcell.load("two-target")
+    cell = make_task("two-target").build_workcell()
     cell.data.qvel[0] = np.nan
     with pytest.raises(SceneError, match="non-finite"):
         cell.check()
@@ -72,7 +72,7 @@ def test_only_pads_palm_ball_table_and_rims_collide(two_target: Workcell) -> Non
 
 
 def test_gripper_mimic_finger_follows_the_slide() -> None:
-    cell = Workcell.load("two-target")
+    cell = make_task("two-target").build_workcell()
     make_task("two-target").reset(cell, "up", seed=0)
     for _ in range(500):
         torque = np.zeros(5)
@@ -89,7 +89,7 @@ def test_gripper_mimic_finger_follows_the_slide() -> None:
 
 
 def test_external_torque_moves_the_leader_only() -> None:
-    cell = Workcell.load("two-target")
+    cell = make_task("two-target").build_workcell()
     make_task("two-target").reset(cell, "up", seed=0)
     follower0, leader0 = cell.follower.angles(), cell.leader.angles()
     cell.leader.set_external_torque(np.array([1.0, 0, 0, 0, 0]))
@@ -124,7 +124,7 @@ def test_joint_parameters_are_the_reference_ones(two_target: Workcell) -> None:
 
 def test_finger_gap_spans_the_reference_range() -> None:
     """Inner gap between the pads: 0 at slide -0.01, ~5.8 cm at +0.019 (ball: 4 cm)."""
-    cell = Workcell.load("two-target")
+    cell = make_task("two-target").build_workcell()
     model, data = cell.model, cell.data
     gaps = []
     for slide in (-0.01, 0.019):

@@ -37,7 +37,7 @@ def test_scripted_demo_succeeds_over_seeds_with_human_variation(task: str, condi
 
 def test_ball_is_held_by_friction_not_welded() -> None:
     """With slippery finger pads the same plan cannot lift the ball."""
-    cell = Workcell.load("two-target")
+    cell = make_task("two-target").build_workcell()
     model = cell.model
     assert not any(model.eq_type[i] == mujoco.mjtEq.mjEQ_WELD for i in range(model.neq))
     for geom in ("follower/pad_left", "follower/pad_right", "ball"):
@@ -76,4 +76,4 @@ def test_plan_samples_are_smooth_and_end_at_start() -> None:
 
 def test_trial_refuses_a_workcell_of_another_task() -> None:
     with pytest.raises(SceneError, match="two-source"):
-        run_trial("two-source", "up", seed=0, workcell=Workcell.load("two-target"))
+        run_trial("two-source", "up", seed=0, workcell=make_task("two-target").build_workcell())

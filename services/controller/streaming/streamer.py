@@ -39,9 +39,9 @@ class MujocoSceneRenderer:
 
     def __init__(self, task: str, height: int, width: int) -> None:
         from services.simulator.cameras import Cameras
-        from services.simulator.workcell import Workcell
+        from services.simulator.tasks import make_task
 
-        self.workcell = Workcell.load(task)
+        self.workcell = make_task(task).build_workcell()
         self.cameras = Cameras(self.workcell, size=(height, width))
 
     def render(self, qpos: np.ndarray) -> dict[str, np.ndarray]:
