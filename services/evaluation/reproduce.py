@@ -32,6 +32,7 @@ from services.evaluation.manifest import Manifest
 from services.evaluation.plan import EVAL_SEED, TWO_TARGET, DatasetPlan, ModelPlan, Settings
 from services.evaluation.plan import datasets as dataset_plans
 from services.evaluation.plan import models as model_plans
+from services.evaluation.results import write_results
 
 ROBOT = "omx0"
 COLLECT_TIMEOUT_S = 300.0
@@ -127,8 +128,6 @@ class Reproduction:
                 self.evaluate(model, task, swap)
         self.manifest.data["last_run_wall_s"] = round(time.perf_counter() - begin, 1)
         self.manifest.save()
-        from services.evaluation.results import write_results
-
         path = write_results(self.options.results, self)
         self.say(f"results: {path}")
         return path

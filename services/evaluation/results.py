@@ -13,8 +13,9 @@ import os
 import platform
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
+from services.evaluation.manifest import Manifest
 from services.evaluation.paper import (
     CONDITION_COLUMN,
     PAPER_TRIALS,
@@ -22,12 +23,9 @@ from services.evaluation.paper import (
     paper_overall,
     paper_phases,
 )
-from services.evaluation.plan import ModelPlan
+from services.evaluation.plan import DatasetPlan, ModelPlan, Settings
 from services.evaluation.report import TableBlock, ci_cell, paper_table
 from services.evaluation.tally import COLUMNS
-
-if TYPE_CHECKING:
-    from services.evaluation.reproduce import Reproduction
 
 TASKS = ("two-target", "two-source", "three-ball")
 CONDITIONS = ("up", "down")
@@ -38,18 +36,37 @@ QUICK_BANNER = (
 )
 
 
+class RunOptions(Protocol):
+    command: str
+    """The command line that started the run."""
+
+
+class FinishedRun(Protocol):
+    """What the page reads of a run (:class:`services.evaluation.reproduce.Reproduction`)."""
+
+    options: RunOptions
+    out: Path
+    settings: Settings
+    manifest: Manifest
+    datasets: list[DatasetPlan]
+    models: list[ModelPlan]
+    siglip_missing: str | None
+
+    def eval_name(self, model: ModelPlan, task: str, swap: bool) -> str: ...
+
+
 def _paper(value: int | None) -> str:
     return "–" if value is None else str(value)
 
 
-def _report(run: Reproduction, name: str) -> dict[str, Any] | None:
+def _report(run: FinishedRun, name: str) -> dict[str, Any] | None:
     record = run.manifest.stages.get(name, {})
     if record.get("status") != "done":
         return None
     return json.loads((run.out / record["report"]).read_text())
 
 
-def _block(run: Reproduction, model: ModelPlan, task: str) -> TableBlock:
+def _block(run: FinishedRun, model: ModelPlan, task: str) -> TableBlock:
     report = _report(run, run.eval_name(model, task, False))
     paper_method = model.paper_method or ""
     rows = []
@@ -67,7 +84,7 @@ def _block(run: Reproduction, model: ModelPlan, task: str) -> TableBlock:
     return TableBlock(method, rows, f"{ours} ({_paper(paper_overall(task, paper_method))})")
 
 
-def task_table(run: Reproduction, task: str) -> str:
+def task_table(run: FinishedRun, task: str) -> str:
     """The section of one task: title, how to read it, the table."""
     blocks = [_block(run, m, task) for m in run.models if task in m.tasks]
     return (
@@ -78,7 +95,7 @@ def task_table(run: Reproduction, task: str) -> str:
     )
 
 
-def _demos(run: Reproduction, model: ModelPlan) -> str:
+def _demos(run: FinishedRun, model: ModelPlan) -> str:
     plans = {d.name: d for d in run.datasets}
     used = [plans[d] for d in model.datasets]
     tasks = [t for d in used for t in d.tasks]
@@ -89,7 +106,7 @@ def _demos(run: Reproduction, model: ModelPlan) -> str:
     return f"{total} (Two-Target & Two-Source: {per} Up, {per} Down each)"
 
 
-def _status(run: Reproduction, model: ModelPlan) -> str:
+def _status(run: FinishedRun, model: ModelPlan) -> str:
     record = run.manifest.stages.get(f"train/{model.name}", {})
     if record.get("status") == "done":
         loss = record.get("loss")
@@ -98,7 +115,7 @@ def _status(run: Reproduction, model: ModelPlan) -> str:
     return str(record.get("status", "not run"))
 
 
-def configurations(run: Reproduction) -> str:
+def configurations(run: FinishedRun) -> str:
     """Our version of the paper's Table I (training configurations)."""
     lines = [
         "## Training configurations (the paper's Table I)\n",
@@ -113,7 +130,7 @@ def configurations(run: Reproduction) -> str:
     return "\n".join(lines) + "\n"
 
 
-def swap_section(run: Reproduction) -> str:
+def swap_section(run: FinishedRun) -> str:
     """The instruction-swap results (does the policy go where the words say?)."""
     rows = []
     for model in run.models:
@@ -144,7 +161,7 @@ def short_reason(reason: str) -> str:
     return " ".join(reason.split("To get them:")[0].split())
 
 
-def skipped_section(run: Reproduction) -> str:
+def skipped_section(run: FinishedRun) -> str:
     """Every configuration that did not train, and why."""
     lines = []
     for model in run.models:
@@ -171,7 +188,7 @@ def _media_links(folder: Path, page: Path) -> str:
     return " -> " + ", ".join(links) if links else ""
 
 
-def commands_section(run: Reproduction, page: Path) -> str:
+def commands_section(run: FinishedRun, page: Path) -> str:
     """The command behind every stage, with links to the evaluation media."""
     lines = [
         "## How these numbers were made\n",
@@ -190,7 +207,7 @@ def commands_section(run: Reproduction, page: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-def render_results(run: Reproduction, page: Path) -> str:
+def render_results(run: FinishedRun, page: Path) -> str:
     """The whole results page."""
     s = run.settings
     wall = run.manifest.data.get("last_run_wall_s", "?")
@@ -219,7 +236,7 @@ def render_results(run: Reproduction, page: Path) -> str:
     return "\n".join(p for p in parts if p)
 
 
-def write_results(path: Path, run: Reproduction) -> Path:
+def write_results(path: Path, run: FinishedRun) -> Path:
     """Write the results page to ``path`` (atomically); returns ``path``."""
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = path.with_name(path.name + ".tmp")

@@ -4,16 +4,14 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Annotated
+from typing import Annotated
 
 from fastapi import Depends, Request
 
 from services.gateway.errors import Refused, ServiceUnavailable
 from services.gateway.settings import GatewaySettings
 from services.gateway.state import EventHub, FrameStore, ServiceTable, StatusCache
-
-if TYPE_CHECKING:
-    from services.gateway.zenoh_bridge import ZenohBridge
+from services.gateway.zenoh_bridge import ZenohBridge
 
 SERVICES = ("robot", "policy", "language", "recorder", "gateway")
 """Services shown in ``GET /status`` (the router has no token)."""

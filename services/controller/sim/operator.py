@@ -10,14 +10,12 @@ follower touches pushes back on the hand through the leader. Per seed the hand d
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import Protocol
 
 import numpy as np
 
 from services.controller.control.filters import FloatArray
-
-if TYPE_CHECKING:
-    from services.controller.control.loop import BilateralLoop
+from services.controller.control.loop import BilateralLoop
 
 
 class Trajectory(Protocol):

@@ -12,15 +12,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from bivla.joints import JOINT_NAMES
 from services.controller.control.filters import FloatArray
-
-if TYPE_CHECKING:
-    from services.controller.control.loop import BilateralLoop
+from services.controller.control.loop import BilateralLoop
 
 
 @dataclass(frozen=True)
