@@ -4,7 +4,6 @@ command line cannot describe, goes through the same code."""
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -46,12 +45,12 @@ def load_samples(
 ) -> tuple[Any, Any, list[str], dict[str, Any] | None]:
     """The DABI samples of ``roots`` (as ``bivla train`` loads them), their stats, their task
     strings and, for Bi-VLA, one embedding per task by the model's encoder."""
-    from services.policy.cli import load_dataset
+    from services.policy.dabi import load_dataset
 
     template = policy_config(model, settings, 1 if model.variant == "bi-vla" else 0)
-    args = argparse.Namespace(dataset=list(roots), offsets=OFFSETS, chunk_size=template.chunk_size,
-                              image_size=template.image_size)  # fmt: skip
-    dataset, stats, tasks = load_dataset(args)
+    dataset, stats, tasks = load_dataset(
+        roots, template.chunk_size, tuple(template.image_size), OFFSETS
+    )
     embeddings = None
     if model.encoder is not None:
         embeddings = {task: embed(model.encoder, task) for task in tasks}
@@ -66,7 +65,8 @@ def train_model(
     Returns:
         ``{"step", "loss", "samples", "episodes", "tasks", "command"}``.
     Raises:
-        services.policy.errors.DatasetError / PolicyConfigError: bad data or settings.
+        services.recorder.errors.DatasetError, services.policy.errors.PolicyConfigError: bad data
+            or settings.
     """
     from services.policy.train_config import TrainConfig, default_lr_decay_steps
     from services.policy.training import train

@@ -205,7 +205,7 @@ def training_profile(
     synthetic = SyntheticDabi(64, config.chunk_size, config.image_size)
     profiles: dict[str, Any] = {"synthetic": _profile(config, synthetic, steps, batch_size)}
     if datasets:
-        from services.recorder.dabi import DabiDataset
+        from services.policy.dabi import DabiDataset
 
         real = DabiDataset(datasets, config.chunk_size, tuple(config.image_size), range(10))
         profiles["dataset"] = {"folders": [str(d) for d in datasets], "samples": len(real),

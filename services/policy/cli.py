@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from services.policy.configuration import VARIANTS, PolicyConfig
-from services.policy.errors import DatasetError, PolicyConfigError
+from services.policy.errors import PolicyConfigError
 
 log = logging.getLogger(__name__)
 ENCODER_NAMES = ("minilm", "siglip", "distilbert")
@@ -83,26 +83,6 @@ def encode_tasks(name: str, tasks: list[str]) -> tuple[dict[str, Any], int]:
     return dict(zip(tasks, vectors, strict=True)), int(encoder.dim)
 
 
-def load_dataset(args: argparse.Namespace) -> tuple[Any, Any, list[str]]:
-    """The recorder's DabiDataset over ``--dataset`` folders, its stats and its tasks."""
-    try:
-        from services.recorder.dabi import DabiDataset, normalization_stats
-    except ImportError as exc:
-        raise DatasetError(
-            f"the DABI dataset loader (services.recorder.dabi) is missing: {exc}"
-        ) from exc
-    from services.policy.processing import NormStats
-
-    missing = [str(d) for d in args.dataset if not d.is_dir()]
-    if missing:
-        raise DatasetError(f"dataset folder(s) not found: {', '.join(missing)}")
-    offsets = range(max(1, min(args.offsets, 10)))
-    dataset = DabiDataset(list(args.dataset), args.chunk_size, tuple(args.image_size), offsets)
-    stats = NormStats.from_mapping(normalization_stats(dataset))
-    tasks = sorted({episode.task for episode in dataset.episodes})
-    return dataset, stats, tasks
-
-
 def train_config_from(args: argparse.Namespace) -> Any:
     """The :class:`~services.policy.train_config.TrainConfig` of ``bivla train``'s flags."""
     from services.policy.train_config import TrainConfig, default_lr_decay_steps
@@ -144,13 +124,16 @@ def load_init(args: argparse.Namespace) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
+    from services.policy.dabi import load_dataset
     from services.policy.training import train
 
     if args.encoder not in ENCODER_NAMES and args.variant == "bi-vla":
         raise PolicyConfigError(f"--encoder must be one of {ENCODER_NAMES}, got {args.encoder!r}")
     train_config = train_config_from(args)  # bad flags fail before the data is read
     source = load_init(args)
-    dataset, stats, tasks = load_dataset(args)
+    dataset, stats, tasks = load_dataset(
+        args.dataset, args.chunk_size, tuple(args.image_size), args.offsets
+    )
     embeddings, dim = (None, 0)
     if args.variant == "bi-vla":
         embeddings, dim = encode_tasks(args.encoder, tasks)

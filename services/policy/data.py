@@ -15,9 +15,9 @@ import numpy as np
 import torch
 
 from services.policy.configuration import PolicyConfig
-from services.policy.errors import DatasetError
 from services.policy.modeling.act import PolicyBatch
 from services.policy.processing import ACTION_KEY, STATE_KEY, NormStats
+from services.recorder.errors import DatasetError
 
 
 class SampleDataset(Protocol):

@@ -23,7 +23,3 @@ class CheckpointError(PolicyError):
 
 class BackboneWeightsError(PolicyError):
     """Pretrained backbone weights were requested but are missing or do not fit the model."""
-
-
-class DatasetError(PolicyError):
-    """A training dataset is empty, malformed, or its loader is not available."""

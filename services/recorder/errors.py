@@ -18,4 +18,6 @@ class EpisodeError(RecorderError):
 
 
 class DatasetError(BivlaError):
-    """A dataset folder is missing, unreadable or not a LeRobotDataset v3.0 we can use."""
+    """A dataset folder is missing, unreadable or not a LeRobotDataset v3.0 we can use, or too
+    little of it for training (the one dataset error: the recorder, the DABI loader and the
+    trainer raise it)."""

@@ -16,12 +16,13 @@ from services.policy.averaging import EMA_FOLDER
 from services.policy.checkpoint import load_checkpoint
 from services.policy.configuration import PolicyConfig
 from services.policy.data import StepSampler
-from services.policy.errors import CheckpointError, DatasetError, PolicyConfigError
+from services.policy.errors import CheckpointError, PolicyConfigError
 from services.policy.modeling.act import PolicyBatch
 from services.policy.processing import compute_stats
 from services.policy.synthetic import SyntheticDabi
 from services.policy.train_config import TrainConfig
 from services.policy.training import KEPT_FOLDER, LOG_FILE, train
+from services.recorder.errors import DatasetError
 
 
 def _fit(config: PolicyConfig, dataset, out: Path, steps: int, resume: bool = False, **train_args):

@@ -17,6 +17,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset as TorchDataset
 
+from services.policy.processing import NormStats
 from services.recorder import layout
 from services.recorder.dataset import Dataset
 from services.recorder.errors import DatasetError
@@ -25,6 +26,8 @@ from services.recorder.video import decode_video
 
 STRIDE = 10
 """1 kHz samples per 100 Hz step."""
+MAX_OFFSETS = STRIDE
+"""The most DABI offsets an episode has (one per 1 kHz row of a 100 Hz step)."""
 
 
 def sequence_rows(n_samples: int, offset: int) -> np.ndarray:
@@ -198,3 +201,28 @@ def normalization_stats(dataset: DabiDataset) -> dict[str, Stats]:
             k: (v if k == "count" else v.reshape(3, 1, 1)) for k, v in stats.items()
         }
     return result
+
+
+def load_dataset(
+    roots: Sequence[Path], chunk_size: int, image_size: tuple[int, int], offsets: int = MAX_OFFSETS
+) -> tuple[DabiDataset, NormStats, list[str]]:
+    """What ``bivla train`` trains on: the DABI samples of the dataset folders ``roots``, their
+    normalisation stats and their task strings (sorted).
+
+    Args:
+        roots: LeRobotDataset v3.0 folders (the recorder's).
+        chunk_size: actions per sample ``k`` (each sample's ``action`` is ``(k, 15)``).
+        image_size: ``(width, height)`` px of the images a sample holds.
+        offsets: how many of the 1 kHz offsets (ms) to use, clamped to 1..10 (10: the paper's
+            10x augmentation).
+    Raises:
+        DatasetError: a folder is missing or holds no usable dataset.
+    """
+    missing = [str(d) for d in roots if not Path(d).is_dir()]
+    if missing:
+        raise DatasetError(f"dataset folder(s) not found: {', '.join(missing)}")
+    used = range(max(1, min(offsets, MAX_OFFSETS)))
+    dataset = DabiDataset(list(roots), chunk_size, tuple(image_size), used)
+    stats = NormStats.from_mapping(normalization_stats(dataset))
+    tasks = sorted({episode.task for episode in dataset.episodes})
+    return dataset, stats, tasks
