@@ -14,7 +14,7 @@ from bivla.bus import RequestError, Service, open_session
 from bivla.codec import encode
 from bivla.messages import ControlReply, ControlRequest, RobotStatus
 from services.policy.dabi import DabiDataset
-from services.recorder.collect_cli import run_collection
+from services.recorder.collector import run_collection
 from services.recorder.dataset import Dataset
 from services.recorder.validate import validate
 
