@@ -1,7 +1,7 @@
 import sys
 
 from bivla.errors import BivlaError
-from services.policy.main import main
+from services.policy.serve_cli import main
 
 try:
     sys.exit(main())

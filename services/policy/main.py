@@ -1,54 +1,31 @@
-"""Entry point of the policy server: settings -> model + warm-up -> session -> queryable.
+"""The policy server's wiring: settings -> model + warm-up -> session -> queryable.
 
-Run as ``python -m services.policy --checkpoint DIR`` or ``bivla policy serve --checkpoint DIR``.
+:func:`serve` takes typed settings; :mod:`services.policy.serve_cli` reads them from the flags
+(``python -m services.policy --checkpoint DIR``, ``bivla policy serve --checkpoint DIR``).
 """
 
 from __future__ import annotations
 
-import argparse
 import logging
-import sys
 import threading
-from collections.abc import Sequence
 
 from bivla import keys
 from bivla.bus import BusSettings, Presence, Service, open_session
-from bivla.cli.bus_args import add_bus_arguments, bus_settings_from
 from bivla.lifecycle import shutdown_on_signals, skip_final_collection, unless_stopped
 from bivla.messages import Observation
-from bivla.settings import load_settings
 from services.policy.server import ChunkServer  # numpy only: torch loads with the checkpoint
 from services.policy.settings import PolicySettings
 
 log = logging.getLogger("bivla.policy")
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--checkpoint", help="checkpoint folder (env BIVLA_POLICY_CHECKPOINT)")
-    parser.add_argument("--device", choices=("auto", "cpu", "cuda"), help="default auto")
-    parser.add_argument("--threads", type=int, help="CPU threads (default 1)")
-    parser.add_argument("--runtime", choices=("auto", "openvino", "torch"),
-                        help="inference runtime (default auto: OpenVINO on CPU, torch on CUDA; "
-                        "env BIVLA_POLICY_RUNTIME)")  # fmt: skip
-    parser.add_argument("--instance", help="replica id for bivla/alive/policy/<id>")
-    add_bus_arguments(parser)
-
-
-def serve(args: argparse.Namespace) -> int:
+def serve(settings: PolicySettings, bus: BusSettings) -> int:
     """Load and warm up (a signal cuts this short too), then serve until SIGINT/SIGTERM."""
-    settings = load_settings(
-        PolicySettings,
-        checkpoint=args.checkpoint,
-        device=args.device,
-        threads=args.threads,
-        instance=args.instance,
-        runtime=args.runtime,
-    )
     with shutdown_on_signals() as stop:
         log.info("loading checkpoint %s (runtime %s)", settings.checkpoint, settings.runtime)
         server = unless_stopped(stop, lambda: _warm_server(settings), "policy-load")
         if server is not None:
-            _answer_until(stop, server, settings, bus_settings_from(args))
+            _answer_until(stop, server, settings, bus)
         else:
             log.info("stopped during start-up")
     skip_final_collection()
@@ -87,20 +64,3 @@ def _answer_until(
         ):
             while not stop.wait(0.5):
                 presence.beat()
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m services.policy", description="Policy server: answers bivla/policy/chunk."
-    )
-    add_arguments(parser)
-    parser.add_argument("--log-level", default="INFO")
-    args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s"
-    )
-    return serve(args)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

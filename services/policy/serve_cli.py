@@ -1,14 +1,43 @@
-"""``bivla policy serve``: run the policy server on the Zenoh network."""
+"""``bivla policy serve`` / ``python -m services.policy``: run the policy server on the Zenoh
+network (flags -> :class:`PolicySettings` -> :func:`services.policy.main.serve`); ``bivla policy
+export|compile``."""
 
 from __future__ import annotations
 
 import argparse
+import logging
+from collections.abc import Sequence
 from pathlib import Path
+
+from bivla.cli.bus_args import add_bus_arguments, bus_settings_from
+from bivla.settings import load_settings
+from services.policy.settings import PolicySettings
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--checkpoint", help="checkpoint folder (env BIVLA_POLICY_CHECKPOINT)")
+    parser.add_argument("--device", choices=("auto", "cpu", "cuda"), help="default auto")
+    parser.add_argument("--threads", type=int, help="CPU threads (default 1)")
+    parser.add_argument("--runtime", choices=("auto", "openvino", "torch"),
+                        help="inference runtime (default auto: OpenVINO on CPU, torch on CUDA; "
+                        "env BIVLA_POLICY_RUNTIME)")  # fmt: skip
+    parser.add_argument("--instance", help="replica id for bivla/alive/policy/<id>")
+    add_bus_arguments(parser)
+
+
+def settings_from(args: argparse.Namespace) -> PolicySettings:
+    """``BIVLA_POLICY_*`` from the environment, the flags given over them."""
+    return load_settings(
+        PolicySettings,
+        checkpoint=args.checkpoint,
+        device=args.device,
+        threads=args.threads,
+        instance=args.instance,
+        runtime=args.runtime,
+    )
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from services.policy.main import add_arguments
-
     parser = sub.add_parser(
         "policy",
         help="the policy server (bivla/policy/chunk)",
@@ -70,6 +99,19 @@ def _compile(args: argparse.Namespace) -> int:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    from services.policy.main import serve
+    from services.policy.main import serve  # the model and zenoh: not for --help
 
-    return serve(args)
+    return serve(settings_from(args), bus_settings_from(args))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m services.policy", description="Policy server: answers bivla/policy/chunk."
+    )
+    add_arguments(parser)
+    parser.add_argument("--log-level", default="INFO")
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s"
+    )
+    return _serve(args)
