@@ -6,17 +6,11 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 from bivla.cli.router import add_users_file_argument
-from bivla.deploy.topology import (
-    DATA_DIR,
-    DEFAULT_CHECKPOINT,
-    GATEWAY_PORT,
-    ROUTER_PORT,
-    topology,
-)
+from bivla.deploy.local import LocalSystem, local_launcher
+from bivla.deploy.topology import DATA_DIR, DEFAULT_CHECKPOINT, GATEWAY_PORT, ROUTER_PORT
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -59,33 +53,19 @@ def add_up_arguments(parser: argparse.ArgumentParser) -> None:
     add_users_file_argument(parser)
 
 
-def launcher_for(args: argparse.Namespace, out=sys.stdout, only: set[str] | None = None):
-    """A launcher of the topology for ``args`` (router on 127.0.0.1:``args.port``), limited to
-    the services named in ``only`` when given; returns it and the router endpoint."""
-    from bivla.deploy.launcher import Launcher
-
-    endpoint = f"tcp/127.0.0.1:{args.port}"
-    services = [
-        spec if spec.name != "router" else replace(spec, args=_router_args(args, endpoint))
-        for spec in topology(args.checkpoint, args.data, args.clock, args.encoder)
-        if only is None or spec.name in only
-    ]
-    env = {
-        **os.environ,
-        "BIVLA_ZENOH_MODE": "client",
-        "BIVLA_ZENOH_CONNECT": endpoint,
-        "BIVLA_ZENOH_CONNECT_TIMEOUT_MS": "-1",
-        "PYTHONUNBUFFERED": "1",
-        "BIVLA_GATEWAY_PORT": str(args.gateway_port),
-    }
-    return Launcher(services, env, out, is_up=lambda name: False), endpoint
-
-
-def _router_args(args: argparse.Namespace, endpoint: str) -> tuple[str, ...]:
-    listen = [endpoint, *getattr(args, "listen", [])]
+def system_from(args: argparse.Namespace) -> LocalSystem:
+    """The local system of ``bivla up``'s flags (:func:`add_up_arguments`)."""
     users = getattr(args, "users_file", None)
-    return ("router", *(a for e in listen for a in ("--listen", e)),
-            *(("--users-file", str(users)) if users else ()))  # fmt: skip
+    return LocalSystem(
+        checkpoint=args.checkpoint, data=args.data, clock=args.clock, encoder=args.encoder,
+        port=args.port, gateway_port=args.gateway_port, listen=tuple(getattr(args, "listen", ())),
+        users_file=None if users is None else Path(users),
+    )  # fmt: skip
+
+
+def launcher_for(args: argparse.Namespace, out=sys.stdout, only: set[str] | None = None):
+    """:func:`~bivla.deploy.local.local_launcher` of ``bivla up``'s flags."""
+    return local_launcher(system_from(args), out, only)
 
 
 def credentials_problem(args: argparse.Namespace, env: dict[str, str]) -> str | None:

@@ -17,7 +17,6 @@ did not change (see :mod:`services.evaluation.manifest`).
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import shutil
 import socket
@@ -82,20 +81,15 @@ def collection_services(log: Path) -> Iterator[Any]:
     """A private router and a ``lockstep`` robot service for ``bivla collect``'s machinery;
     yields the bus settings that reach them. Their logs go to ``log``."""
     from bivla.bus import BusSettings
-    from bivla.cli.up import launcher_for
     from bivla.deploy.launcher import running
+    from bivla.deploy.local import LocalSystem, local_launcher
 
     log.parent.mkdir(parents=True, exist_ok=True)
-    setup = argparse.Namespace(
-        checkpoint="-",
-        data=str(log.parent),
-        clock="lockstep",
-        encoder="minilm",
-        port=_free_port(),
-        gateway_port=0,
+    system = LocalSystem(
+        checkpoint="-", data=str(log.parent), clock="lockstep", port=_free_port(), gateway_port=0
     )
     with log.open("a") as stream:
-        launcher, endpoint = launcher_for(setup, out=stream, only={"router", "robot"})
+        launcher, endpoint = local_launcher(system, out=stream, only={"router", "robot"})
         with running(launcher, endpoint, SERVICES_TIMEOUT_S):
             yield BusSettings(mode="client", connect=[endpoint], connect_timeout_ms=10_000)
 

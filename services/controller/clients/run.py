@@ -58,15 +58,15 @@ def summary(results: list[Any]) -> dict[str, Any]:
 def _own_services(args: argparse.Namespace):
     """A launcher of the topology's router, policy, robot (and language, when the checkpoint
     needs an encoder), on the private port."""
-    from bivla.cli.up import launcher_for
+    from bivla.deploy.local import LocalSystem, local_launcher
 
     encoder = needs_language(args.policy)
     only = {"router", "policy", "robot"} | ({"language"} if encoder else set())
-    setup = argparse.Namespace(
+    system = LocalSystem(
         checkpoint=str(args.policy), data="data", clock=args.clock,
         encoder=encoder or "minilm", port=args.port, gateway_port=0,
     )  # fmt: skip
-    launcher, endpoint = launcher_for(setup, out=sys.stderr, only=only)
+    launcher, endpoint = local_launcher(system, out=sys.stderr, only=only)
     return launcher, endpoint, bool(encoder)
 
 
