@@ -28,6 +28,7 @@ from bivla.messages import Event, Frame, JointSample
 from services.controller.sim.frames import FrameSettings
 from services.controller.streaming.shared_state import (
     EPISODE_SLOTS,
+    JOINT_WORDS,
     MODES,
     RECORD,
     Layout,
@@ -39,6 +40,11 @@ from services.controller.streaming.shared_state import (
 RING_TICKS = 16_384
 """Joint records the ring holds (16 s at 1 kHz) before a stalled streamer loses samples."""
 READY_TIMEOUT_S = 60.0
+
+_TIME, _SEQ, _MODE = JOINT_WORDS["time"], JOINT_WORDS["seq"], JOINT_WORDS["mode"]
+_SLOT, _WALL = JOINT_WORDS["episode_slot"], JOINT_WORDS["wall_time"]
+_LEADER = slice(JOINT_WORDS["leader"], JOINT_WORDS["leader"] + 15)
+_FOLLOWER = slice(JOINT_WORDS["follower"], JOINT_WORDS["follower"] + 15)
 
 
 def child_bus_env(bus: BusSettings) -> dict[str, str]:
@@ -83,14 +89,14 @@ class StreamedOutputs:
     def __init__(self, state: SharedState, slots: EpisodeSlots, event: Callable[[Event], None]):
         self._state, self._slots, self._event = state, slots, event
         self._mode_index = {mode: float(i) for i, mode in enumerate(MODES)}
-        self._record = np.empty(RECORD)
+        self._record = np.zeros(RECORD)
 
     def joints(self, sample: JointSample) -> None:
         r = self._record
-        r[0], r[1], r[2] = sample.time, sample.seq, self._mode_index[sample.mode]
-        r[3], r[4] = self._slots.slot(sample.episode), sample.wall_time
-        r[5:20] = sample.leader.ravel()
-        r[20:35] = sample.follower.ravel()
+        r[_TIME], r[_SEQ], r[_MODE] = sample.time, sample.seq, self._mode_index[sample.mode]
+        r[_SLOT], r[_WALL] = self._slots.slot(sample.episode), sample.wall_time
+        r[_LEADER] = sample.leader.ravel()
+        r[_FOLLOWER] = sample.follower.ravel()
         self._state.push(r)
 
     def frame(self, frame: Frame) -> None:

@@ -6,9 +6,9 @@ CPU (encoding and publishing 1000 joint samples/s, rendering and JPEG-encoding b
 the loop's GIL. They share one ``multiprocessing.shared_memory`` block of plain numbers and
 bytes (nothing is pickled):
 
-- a **joint ring**: one float64 record per tick (``RECORD`` layout), written by the loop and
-  read by the streamer. The loop never waits: a streamer that falls a whole ring behind loses
-  the oldest records, and counts them;
+- a **joint ring**: one record per tick (:data:`JOINT_RECORD`, as float64 words), written by
+  the loop and read by the streamer. The loop never waits: a streamer that falls a whole ring
+  behind loses the oldest records, and counts them;
 - a **snapshot** slot: the model's ``qpos`` at each camera period (seqlock-protected), which
   the streamer renders with its own copy of the model;
 - a **frame** slot per camera: the newest encoded frame (seqlock-protected), which the loop
@@ -33,9 +33,30 @@ MAGIC: Final = 0x6269766C61_0001
 """'bivla' + layout version 1, the first header word."""
 MODES: Final = tuple(RobotMode)
 """Mode index in a record -> mode."""
-RECORD: Final = 35
-"""float64 per joint record: time, seq, mode, episode slot, wall time, leader (3, 5) and
-follower (3, 5) row-major."""
+JOINT_RECORD: Final = np.dtype(
+    [
+        ("time", np.float64),  # sim time, s
+        ("seq", np.float64),  # tick number
+        ("mode", np.float64),  # index in MODES
+        ("episode_slot", np.float64),  # 0 = no episode (see the episode slots)
+        ("wall_time", np.float64),  # time.time(), s
+        ("leader", np.float64, (3, 5)),  # JointSample.leader: angle, velocity, torque rows
+        ("follower", np.float64, (3, 5)),
+    ]
+)
+"""One joint sample in the ring: the one definition of the record both processes use."""
+RECORD: Final = JOINT_RECORD.itemsize // 8
+"""float64 words per joint record (35): the ring is ``(capacity, RECORD)`` float64."""
+JOINT_WORDS: Final = {name: JOINT_RECORD.fields[name][1] // 8 for name in JOINT_RECORD.names}
+"""Word offset of each field of :data:`JOINT_RECORD` (the loop writes a record through them:
+plain indexing costs the 1 kHz thread less than field access)."""
+
+
+def joint_records(words: np.ndarray) -> np.ndarray:
+    """``(n, RECORD)`` float64 ring rows as ``(n,)`` :data:`JOINT_RECORD` records (a view)."""
+    return np.ascontiguousarray(words).view(JOINT_RECORD).reshape(-1)
+
+
 NQ_MAX: Final = 128
 """Largest ``model.nq`` a snapshot holds."""
 EPISODE_SLOTS: Final = 8

@@ -21,7 +21,12 @@ import numpy as np
 from bivla.keys import CAMERAS
 from bivla.messages import Frame, JointSample
 from services.controller.sim.frames import FrameSettings, encode_frame
-from services.controller.streaming.shared_state import MODES, SharedState, _Header
+from services.controller.streaming.shared_state import (
+    MODES,
+    SharedState,
+    _Header,
+    joint_records,
+)
 
 BATCH = 1000
 """Joint records taken per step at most."""
@@ -90,22 +95,31 @@ class Streamer:
         thread beside :meth:`render_new` (they share nothing), so a render never delays a
         joint sample."""
         records = self.state.take(BATCH)
-        for record in records:
-            self._publish_joints(self._sample(record))
+        for sample in self._samples(joint_records(records)):
+            self._publish_joints(sample)
         self.published += len(records)
         self.state.set_word(_Header.PUBLISHED, self.published)
         return len(records) > 0
 
-    def _sample(self, r: np.ndarray) -> JointSample:
-        return JointSample(
-            time=float(r[0]),
-            seq=int(r[1]),
-            mode=MODES[int(r[2])],
-            leader=r[5:20].reshape(3, 5),
-            follower=r[20:35].reshape(3, 5),
-            episode=self.state.episode(int(r[3])),
-            wall_time=float(r[4]),
-        )
+    def _samples(self, records: np.ndarray) -> list[JointSample]:
+        """``(n,)`` :data:`JOINT_RECORD` records -> their joint samples (read by column)."""
+        times, walls = records["time"].tolist(), records["wall_time"].tolist()
+        seqs = records["seq"].astype(np.int64).tolist()
+        modes = records["mode"].astype(np.int64).tolist()
+        slots = records["episode_slot"].astype(np.int64).tolist()
+        leaders, followers = records["leader"], records["follower"]
+        return [
+            JointSample(
+                time=times[i],
+                seq=seqs[i],
+                mode=MODES[modes[i]],
+                leader=leaders[i],
+                follower=followers[i],
+                episode=self.state.episode(slots[i]),
+                wall_time=walls[i],
+            )
+            for i in range(len(records))
+        ]
 
     def render_new(self) -> bool:
         """Render, publish and write back the newest snapshot, if there is a new one."""
