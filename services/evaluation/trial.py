@@ -5,7 +5,7 @@ set_instruction, start("autonomous"), wait for the outcome), carried out by call
 ``Robot.execute`` and ``Robot.tick`` from this thread, which is the robot's loop thread here.
 Chunks come from :class:`LocalPolicyLink` (``Policy.predict`` directly) and the instruction
 embedding from the checkpoint's text encoder, loaded in this process. :class:`TrialRecorder`
-is the robot's :class:`~services.controller.robot.core.Outputs`: it keeps the events (phases,
+is the robot's :class:`~services.controller.robot.ports.Outputs`: it keeps the events (phases,
 outcome), joint angles downsampled for plots, and the frames of the trials chosen for video.
 
 Times: sim seconds since the episode started unless said otherwise (``wall_s``: wall clock).
@@ -204,7 +204,7 @@ def episode_summary(events: list[Event], episode: str) -> dict[str, Any]:
 
 
 class LocalPolicyLink:
-    """A :class:`~services.controller.robot.core.PolicyLink` calling ``Policy.predict`` in this
+    """A :class:`~services.controller.robot.ports.PolicyLink` calling ``Policy.predict`` in this
     process. Refused observations are counted (``errors``, ``last_error``) and re-raised as the
     :class:`~bivla.errors.BivlaError` they are, so the robot holds the follower as it would on
     a ``bad_request`` reply."""

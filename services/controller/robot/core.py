@@ -18,10 +18,7 @@ import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any, Final, Protocol
-
-import numpy as np
+from typing import Final
 
 from bivla.errors import BivlaError
 from bivla.messages import (
@@ -30,7 +27,6 @@ from bivla.messages import (
     ControlRequest,
     Event,
     EventKind,
-    Frame,
     JointSample,
     Observation,
     Outcome,
@@ -44,12 +40,19 @@ from services.controller.robot.episode import (
     Progress,
 )
 from services.controller.robot.executor import ChunkExecutor
+from services.controller.robot.ports import (
+    FrameFactory,
+    FrameSourceLike,
+    Instruction,
+    Outputs,
+    PolicyLink,
+)
 from services.controller.robot.settings import RobotSettings
 from services.controller.runtime.command_queue import CommandQueue
 from services.controller.runtime.loopthread import LoopThread, frozen_heap
 from services.controller.runtime.looptimer import ClockMode, LoopTimer
 from services.controller.runtime.oscounters import ThreadCounters
-from services.controller.sim.frames import FrameSettings, FrameSource
+from services.controller.sim.frames import FrameSource
 from services.controller.sim.scene import Scene, load_scene
 
 log = logging.getLogger(__name__)
@@ -63,53 +66,6 @@ as in-process (`bivla eval`)."""
 IDLE_FRAME_LOOPS: Final = 100
 """A waiting lockstep scene re-sends its last frames every this many loop passes (0.1 s of wall
 time), so a viewer that joins between episodes sees the scene."""
-
-
-@dataclass(frozen=True)
-class Instruction:
-    """The operator's instruction the next episodes run under (``set_instruction``).
-
-    Attributes:
-        text: the instruction.
-        embedding: its ``(D,)`` float32 embedding, or ``None`` (the policy embeds ``text``).
-        encoder: the encoder that made ``embedding``.
-    """
-
-    text: str
-    embedding: np.ndarray | None = None
-    encoder: str | None = None
-
-
-class Outputs(Protocol):
-    """Where the robot's messages go (a Zenoh publisher thread, or a list in tests)."""
-
-    def joints(self, sample: JointSample) -> None: ...
-    def frame(self, frame: Frame) -> None: ...
-    def event(self, event: Event) -> None: ...
-
-
-class FrameSourceLike(Protocol):
-    """What the robot needs of a frame source (:class:`FrameSource`, or the streamer's
-    :class:`~services.controller.streaming.loop_side.SharedFrameSource`)."""
-
-    def capture(self, episode: str | None) -> None: ...
-    def latest(self) -> dict[str, Frame]: ...
-    def available(self) -> int: ...
-    def forget(self) -> None: ...
-    def close(self) -> None: ...
-
-
-FrameFactory = Callable[[Any, str, FrameSettings], FrameSourceLike]
-"""(workcell, task name, frame settings) -> the frame source of a new scene."""
-
-
-class PolicyLink(Protocol):
-    """How chunks are asked for. ``submit`` must not block (realtime); ``request`` blocks."""
-
-    def submit(
-        self, observation: Observation, done: Callable[[ActionChunk | None, str | None], None]
-    ) -> None: ...
-    def request(self, observation: Observation, timeout: float) -> ActionChunk: ...
 
 
 class RobotCore(ABC):

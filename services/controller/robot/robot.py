@@ -12,8 +12,9 @@ import time
 from bivla.errors import BivlaError, RequestError
 from bivla.messages import ControlAction, ControlRequest, EventKind, Outcome, RobotStatus
 from services.controller.control.modes import Mode
-from services.controller.robot.core import Instruction, RobotCore
+from services.controller.robot.core import RobotCore
 from services.controller.robot.episode import AutonomousEpisode, EpisodeInfo, TeleopEpisode
+from services.controller.robot.ports import Instruction
 from services.controller.sim.scene import load_scene
 
 

@@ -3,7 +3,7 @@
 :class:`StreamerProcess` creates the shared block
 (:mod:`services.controller.streaming.shared_state`), starts
 ``python -m services.controller.streaming.main`` on it and waits until it is ready.
-:class:`StreamedOutputs` is the robot's :class:`~services.controller.robot.core.Outputs` in
+:class:`StreamedOutputs` is the robot's :class:`~services.controller.robot.ports.Outputs` in
 ``realtime``: a joint sample costs the 1 kHz thread one record copy (a few microseconds);
 events, which are rare, go to the in-process outbox. :class:`SharedFrameSource` replaces the
 in-process renderer: ``capture`` writes the model's ``qpos`` for the streamer to render and
