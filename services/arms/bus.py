@@ -26,6 +26,7 @@ from dynamixel_sdk import (
 
 from services.arms import table
 from services.arms.errors import BusFault, MotorFault, PortUnavailable
+from services.arms.settings import ARMS, ArmsSettings
 
 BROADCAST_ID = 0xFE
 PORT_ERRORS = (serial.SerialException, OSError, termios.error)
@@ -212,3 +213,14 @@ class ArmBus:
             f"hardware error: {what}; the motor turned its torque off -- remove the cause, "
             "then power-cycle the arm (or reboot the motor) and restart the robot"
         )
+
+
+def arm_buses(settings: ArmsSettings) -> list[ArmBus]:
+    """Unopened buses of the leader and the follower, in that order.
+
+    Raises:
+        ConfigError: a port is unset.
+    """
+    ports = settings.ports()
+    ids = {"leader": settings.leader_ids, "follower": settings.follower_ids}
+    return [ArmBus(a, ports[a], settings.baud, ids[a], settings.latency_ms) for a in ARMS]

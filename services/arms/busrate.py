@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from services.arms import table
+from services.arms.bus import arm_buses
 from services.arms.settings import ArmsSettings
 
 BITS_PER_BYTE = 10
@@ -42,7 +43,7 @@ def wire_limited_rate(
 def bench(settings: ArmsSettings, ticks: int) -> dict[str, Any]:
     """Run ``ticks`` ticks of sync read + sync write of zero goal current on both arms, one
     after the other, with torque off (nothing moves); the figures, wall time."""
-    buses = [bus.open() for bus in settings.buses()]
+    buses = [bus.open() for bus in arm_buses(settings)]
     try:
         for bus in buses:
             bus.torque_off()

@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from services.arms.bus import ArmBus
+from services.arms.bus import ArmBus, arm_buses
 from services.arms.calibration import Calibration, Counts, measure, save
 from services.arms.dynamixel import ARMS, JOINTS
 from services.arms.settings import ArmsSettings
@@ -25,7 +25,7 @@ def calibrate(settings: ArmsSettings, out: Path, wait: Callable[[str], None]) ->
 
     Returns warnings (joints far from a stock arm's zero: is the arm in the zero pose?).
     """
-    buses = [bus.open() for bus in settings.buses()]
+    buses = [bus.open() for bus in arm_buses(settings)]
     try:
         for bus in buses:
             bus.torque_off()

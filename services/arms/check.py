@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 from bivla.errors import PlantFault
 from services.arms import table
-from services.arms.bus import ArmBus
+from services.arms.bus import ArmBus, arm_buses
 from services.arms.errors import PortUnavailable
 from services.arms.settings import ARMS, BAUD_RATES, ArmsSettings
 from services.arms.units import MODELS, MotorUnits
@@ -85,7 +85,7 @@ def diagnose_silence(bus: ArmBus) -> str:
 
 def check_arm(settings: ArmsSettings, arm: str) -> tuple[list[MotorReport], list[str]]:
     """Reports of one arm's five motors and the arm's problems (empty: all well)."""
-    bus = settings.buses()[ARMS.index(arm)]
+    bus = arm_buses(settings)[ARMS.index(arm)]
     port, ids = bus.port_name, bus.ids
     try:
         bus.open()

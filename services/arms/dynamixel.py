@@ -23,7 +23,7 @@ import numpy as np
 
 from bivla.errors import PlantFault
 from services.arms import table
-from services.arms.bus import ArmBus
+from services.arms.bus import ArmBus, arm_buses
 from services.arms.calibration import Calibration
 from services.arms.errors import LimitFault
 from services.arms.settings import ARMS, ArmsSettings
@@ -175,7 +175,7 @@ def open_pair(settings: ArmsSettings, calibration: Calibration) -> Iterator[Dyna
         PortUnavailable / PlantFault / ConfigError: a port, a motor or a setting is wrong.
     """
     with contextlib.ExitStack() as stack:
-        buses = settings.buses()
+        buses = arm_buses(settings)
         for bus in buses:
             bus.open()
             stack.callback(bus.close)

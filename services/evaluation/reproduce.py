@@ -17,7 +17,6 @@ did not change (see :mod:`services.evaluation.manifest`).
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import shutil
 import socket
@@ -32,6 +31,7 @@ from services.evaluation.manifest import Manifest
 from services.evaluation.plan import EVAL_SEED, TWO_TARGET, DatasetPlan, ModelPlan, Settings
 from services.evaluation.plan import datasets as dataset_plans
 from services.evaluation.plan import models as model_plans
+from services.evaluation.results import write_results
 
 ROBOT = "omx0"
 COLLECT_TIMEOUT_S = 300.0
@@ -81,20 +81,15 @@ def collection_services(log: Path) -> Iterator[Any]:
     """A private router and a ``lockstep`` robot service for ``bivla collect``'s machinery;
     yields the bus settings that reach them. Their logs go to ``log``."""
     from bivla.bus import BusSettings
-    from bivla.cli.up import launcher_for
     from bivla.deploy.launcher import running
+    from bivla.deploy.local import LocalSystem, local_launcher
 
     log.parent.mkdir(parents=True, exist_ok=True)
-    setup = argparse.Namespace(
-        checkpoint="-",
-        data=str(log.parent),
-        clock="lockstep",
-        encoder="minilm",
-        port=_free_port(),
-        gateway_port=0,
+    system = LocalSystem(
+        checkpoint="-", data=str(log.parent), clock="lockstep", port=_free_port(), gateway_port=0
     )
     with log.open("a") as stream:
-        launcher, endpoint = launcher_for(setup, out=stream, only={"router", "robot"})
+        launcher, endpoint = local_launcher(system, out=stream, only={"router", "robot"})
         with running(launcher, endpoint, SERVICES_TIMEOUT_S):
             yield BusSettings(mode="client", connect=[endpoint], connect_timeout_ms=10_000)
 
@@ -127,8 +122,6 @@ class Reproduction:
                 self.evaluate(model, task, swap)
         self.manifest.data["last_run_wall_s"] = round(time.perf_counter() - begin, 1)
         self.manifest.save()
-        from services.evaluation.results import write_results
-
         path = write_results(self.options.results, self)
         self.say(f"results: {path}")
         return path
@@ -165,7 +158,7 @@ class Reproduction:
                 self.collect(plan, bus)
 
     def collect(self, plan: DatasetPlan, bus: Any) -> None:
-        from services.recorder.collect_cli import run_collection
+        from services.recorder.collector import run_collection
         from services.recorder.errors import RecorderError
 
         name, params = f"collect/{plan.name}", self.collect_params(plan)

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
-from conftest import LATENCY_MS
+from arms_helpers import LATENCY_MS
 
 from bivla.cli.main import main
 from services.arms.calibration import load

@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import Buses, settings_for
+from arms_helpers import Buses, settings_for
 
 from services.arms import table
 from services.arms.calibration import ArmCalibration, Calibration

@@ -16,9 +16,9 @@ from bivla.messages import ControlAction, ControlRequest, EventKind, Outcome, Ro
 from services.arms.dynamixel import open_pair
 from services.arms.emulator import emulated_calibration
 from services.arms.mirror import MirroredPair
-from services.controller.modes import Mode
-from services.controller.robot import Robot
-from services.controller.robot_settings import RobotSettings
+from services.controller.control.modes import Mode
+from services.controller.robot.robot import Robot
+from services.controller.robot.settings import RobotSettings
 
 TELEOP = ControlRequest(mode=RobotMode.TELEOP)
 

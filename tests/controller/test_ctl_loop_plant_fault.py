@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 
 from bivla.errors import PlantFault
-from services.controller.config import ControllerConfig
-from services.controller.controller import BilateralController
-from services.controller.loop import BilateralLoop
-from services.controller.looptimer import LoopTimer
-from services.controller.modes import Mode
+from services.controller.control.config import ControllerConfig
+from services.controller.control.controller import BilateralController
+from services.controller.control.loop import BilateralLoop
+from services.controller.control.modes import Mode
+from services.controller.runtime.looptimer import LoopTimer
 
 
 class FailingPlant:

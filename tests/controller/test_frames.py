@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bivla.messages import Frame, FrameEncoding
-from services.controller.frames import FrameSettings, FrameSource
+from services.controller.sim.frames import FrameSettings, FrameSource
 from services.simulator.tasks import make_task
 from services.simulator.workcell import Workcell
 
@@ -16,7 +16,7 @@ SETTINGS = FrameSettings(64, 36, FrameEncoding.RAW)
 
 @pytest.fixture()
 def cell() -> Workcell:
-    cell = Workcell.load("two-target")
+    cell = make_task("two-target").build_workcell()
     make_task("two-target").reset(cell, "up", seed=0)
     return cell
 
