@@ -127,10 +127,23 @@ class OpenVinoRuntime:
             return self._requests[batch]
 
     def run(self, state: np.ndarray, images: np.ndarray, text: np.ndarray | None) -> np.ndarray:
+        """A batch of any size, run on the model compiled for :func:`compiled_batch` of it: the
+        rows past the batch repeat its last one and are dropped (rows do not depend on each
+        other), so a batch that shrinks as trials end compiles 4 models, not 8."""
         inputs = [state, images] if text is None else [state, images, text]
-        request = self._request(len(state))
+        rows = len(state)
+        size = compiled_batch(rows)
+        if size != rows:
+            inputs = [np.concatenate([a, np.repeat(a[-1:], size - rows, axis=0)]) for a in inputs]
+        request = self._request(size)
         request.infer([np.ascontiguousarray(a, dtype=np.float32) for a in inputs])
-        return np.array(request.get_output_tensor(0).data, dtype=np.float32)
+        return np.array(request.get_output_tensor(0).data[:rows], dtype=np.float32)
+
+
+def compiled_batch(rows: int) -> int:
+    """The batch size a batch of ``rows`` runs at: the next power of two (compiling a model
+    takes ~0.85 s, a padded row of batch 8 ~6 ms)."""
+    return 1 << max(0, rows - 1).bit_length()
 
 
 def require_native(ov: Any, precision: str) -> None:

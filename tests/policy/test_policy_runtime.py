@@ -31,6 +31,7 @@ from services.policy.runtime import (
     EQUIVALENCE_TOL,
     OpenVinoRuntime,
     TorchRuntime,
+    compiled_batch,
     open_runtime,
 )
 
@@ -87,6 +88,22 @@ def test_a_batch_gives_each_observation_its_own_chunk(tmp_path: Path, cache: Pat
     np.testing.assert_allclose(together[0], alone[0], atol=1e-6)
     np.testing.assert_allclose(together[1], alone[1], atol=1e-6)
     assert not np.allclose(together[0], together[1])
+
+
+def test_odd_batches_run_padded_to_a_compiled_size_with_the_same_rows(
+    tmp_path: Path, cache: Path
+) -> None:
+    from services.policy.export import example_inputs
+
+    assert [compiled_batch(n) for n in (1, 2, 3, 4, 5, 8, 9)] == [1, 2, 4, 4, 8, 8, 16]
+    policy = Policy.load(_checkpoint(tmp_path / "ckpt"), runtime="openvino", cache_root=cache)
+    state, images, text = (a.numpy() for a in example_inputs(policy.config, batch=4, seed=2))
+    four = policy.runtime.run(state, images, text)
+    three = policy.runtime.run(state[:3], images[:3], text[:3])  # run as 4, the last row again
+    assert three.shape[0] == 3 and np.array_equal(three, four[:3])
+    from services.policy import runtime
+
+    assert {key[2] for key in runtime._COMPILED} <= {1, 2, 4, 8, 16}  # no model for 3 rows
 
 
 def test_bi_act_exports_without_a_text_input(tmp_path: Path, cache: Path) -> None:
