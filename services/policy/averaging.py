@@ -1,9 +1,9 @@
 """An exponential moving average (EMA) of a policy's weights during training.
 
-At a constant learning rate with batch 8 the weights at any one step are a noisy iterate (the
-shipped run's 4000-step weights picked no ball; the same weights after a 1200-step decay placed
-12 of 20). An average over the last ~1/(1 - decay) steps is the other standard way to damp that
-noise (Polyak averaging; diffusion-policy and LeRobot trainers keep one). ``bivla train
+At a constant learning rate with batch 8 the weights at any one step are a noisy iterate
+(docs/experiments/2026-12-17-shipped-checkpoint-history.md, *How it got here*). An average
+over the last ~1/(1 - decay) steps is the other standard way to damp that noise (Polyak
+averaging; diffusion-policy and LeRobot trainers keep one). ``bivla train
 --ema DECAY`` keeps one beside the trained weights and writes it as a second, complete
 checkpoint folder ``OUT/ema`` that ``bivla eval --policy OUT/ema`` loads like any other.
 """

@@ -17,9 +17,8 @@ PRECISIONS = ("auto", "bf16", "f32")
 """Training's forward-pass precisions (:attr:`TrainConfig.precision`)."""
 DECAY_SHARE = 0.25
 """``bivla train`` decays the learning rates over this share of the steps unless told: about
-the share of the shipped base weights' recipe (4000 constant + 1200 decayed steps). Measured:
-the same run at 4000 steps without decay picked no ball in 20 Two-Target Up trials; after the
-decay it placed 12 of 20 (model card of ``checkpoints/bi-vla-default``)."""
+the share of the shipped base weights' recipe (4000 constant + 1200 decayed steps), whose
+decay is what made them place (docs/experiments/2026-12-17-shipped-checkpoint-history.md)."""
 
 
 def default_lr_decay_steps(steps: int) -> int:
@@ -45,20 +44,20 @@ class TrainConfig:
         state_noise: standard deviation of Gaussian noise added to every sample's normalised
             follower state (units of the dataset's per-channel std; 0: off). The targets stay
             clean: meant to teach the policy to steer back to the demonstrations from a state a
-            little off them rather than follow its own drift. On the shipped run's data it did
-            not help (measured in services/policy/README.md).
+            little off them rather than follow its own drift. Off by default: it did not help
+            (docs/experiments/2026-12-17-training-augmentations.md).
         state_dropout: probability with which a training sample's whole normalised follower
             state is replaced by 0 (the dataset mean; the targets stay clean; 0: off). Meant
             against the policy following its own joint-state drift (copycat) instead of
             correcting it from the images: on those samples the images and the instruction are
-            all it has. On the seeds 0-2 data 0.5 raised Two-Source and broke Two-Target
-            (measured in services/policy/README.md).
+            all it has. Off by default: alone it trades Two-Target for Two-Source
+            (docs/experiments/2026-12-17-training-augmentations.md).
         image_shift: random translation of every training image by up to this many pixels
             in x and y (edge pixels repeated; each sample and camera its own shift; 0: off):
             the random-shift augmentation of DrQ, so the policy reads where the ball and the
-            gripper are from the picture rather than from the exact pixels of the demos. On the
-            shipped run's data 4 px raised Two-Target and lowered Two-Source (measured in
-            services/policy/README.md).
+            gripper are from the picture rather than from the exact pixels of the demos. Off by
+            default: alone it trades Two-Source for Two-Target
+            (docs/experiments/2026-12-17-training-augmentations.md).
         ema_decay: keep an exponential moving average of the weights with this decay and save
             it as the checkpoint ``out/ema`` beside the trained weights (0: off; 0.999 spans
             about the last 1000 steps). See :mod:`services.policy.averaging`.
