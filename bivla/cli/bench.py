@@ -1,23 +1,14 @@
 """``bivla bench <target>``: benchmarks that print JSON (medians and ratios, never unit tests).
 
-Each target lives beside the code it measures, in a module exposing ``register(subparsers)``.
+Each target lives beside the code it measures, in a module exposing ``register(subparsers)``,
+registered as an entry point of the group ``bivla.benches`` (``pyproject.toml``).
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 
-BENCH_MODULES: tuple[str, ...] = (
-    "bivla.deploy.memory",
-    "services.controller.clients.bench",
-    "services.evaluation.bench",
-    "services.evaluation.roundtrip",
-    "services.gateway.bench",
-    "services.interop.bench",
-    "services.language.bench",
-    "services.policy.bench",
-)
+from bivla.cli.plugins import register_group
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,5 +18,4 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Benchmarks of the running system; each prints one JSON document.",
     )
     targets = parser.add_subparsers(dest="target", required=True, metavar="TARGET")
-    for name in BENCH_MODULES:
-        importlib.import_module(name).register(targets)
+    register_group("bivla.benches", targets)

@@ -1,48 +1,22 @@
 """Entry point of the ``bivla`` console script.
 
 Every command module exposes ``register(subparsers)`` which adds its parser and sets
-``func=<callable(args) -> int>``. Modules import their heavy dependencies (torch, mujoco) inside
-the command function, so ``bivla --help`` stays fast.
+``func=<callable(args) -> int>``; the modules register themselves as entry points of the group
+``bivla.commands`` (``pyproject.toml``), so this core names no service. Modules import their
+heavy dependencies (torch, mujoco) inside the command function, so ``bivla --help`` stays fast.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import logging
 import os
 import sys
 from collections.abc import Sequence
 
 from bivla import __version__
+from bivla.cli.plugins import register_group
 from bivla.errors import BivlaError
-
-COMMAND_MODULES: tuple[str, ...] = (
-    "bivla.cli.topics",
-    "bivla.cli.echo",
-    "bivla.cli.router",
-    "bivla.cli.alive",
-    "bivla.cli.bench",
-    "services.simulator.cli",
-    "services.recorder.cli",
-    "services.recorder.collect_cli",
-    "services.interop.cli",
-    "services.controller.teleop.cli",
-    "services.controller.robot.cli",
-    "services.arms.cli",
-    "services.controller.replay.cli",
-    "services.policy.serve_cli",
-    "services.controller.clients.run",
-    "bivla.cli.up",
-    "bivla.cli.demo",
-    "bivla.cli.compose",
-    "services.language.cli",
-    "services.gateway.cli",
-    "services.policy.cli",
-    "services.evaluation.eval_cli",
-    "services.evaluation.probe_cli",
-    "services.evaluation.reproduce_cli",
-)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -56,13 +30,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--log-level", default="WARNING", help="python log level (DEBUG, INFO, WARNING, ...)"
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+    register_group("bivla.commands", sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        parser = build_parser()
+    except BivlaError as exc:  # no commands registered: say how to install them
+        print(f"bivla: error: {exc}", file=sys.stderr)
+        return 2
+    args = parser.parse_args(argv)
     logging.basicConfig(
         level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s"
     )

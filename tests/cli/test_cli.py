@@ -50,3 +50,24 @@ def test_a_config_error_is_one_line_not_a_traceback() -> None:
     assert result.returncode == 2
     assert "not a Zenoh endpoint" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_commands_register_themselves_through_entry_points() -> None:
+    """The core names no command module: each is an entry point of bivla.commands (or
+    bivla.benches) and adds at least one command; the set of commands is the one users know."""
+    import argparse
+    from importlib.metadata import entry_points
+
+    from bivla.cli.plugins import register_group
+    from bivla.errors import ConfigError
+
+    for group in ("bivla.commands", "bivla.benches"):
+        for point in entry_points(group=group):
+            sub = argparse.ArgumentParser().add_subparsers()
+            point.load().register(sub)
+            assert sub.choices, f"{group} entry point {point.name} adds no command"
+    assert {"robot", "train", "eval", "bench", "arms", "view", "export", "up"} <= set(
+        command_names()
+    )
+    with pytest.raises(ConfigError, match=r"no bivla\.nothing entry points: install the package"):
+        register_group("bivla.nothing", argparse.ArgumentParser().add_subparsers())
