@@ -19,7 +19,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from services.policy.errors import BackboneWeightsError
+from services.policy.errors import BackboneWeightsError, PolicyConfigError
 from services.policy.modeling.film import film
 
 LITE_MEAN, LITE_STD = 127.0 / 255.0, 128.0 / 255.0
@@ -88,13 +88,13 @@ class FilmEfficientNet(nn.Module):
         self.lite = name.startswith("efficientnet-lite")
         channels = [int(b._block_args.output_filters) for b in net._blocks]
         if not 0 <= frozen_blocks < len(channels):
-            raise ValueError(f"frozen_blocks {frozen_blocks}: {name} has {len(channels)} blocks")
+            raise PolicyConfigError(
+                f"frozen_blocks={frozen_blocks}: {name} has {len(channels)} blocks (the last "
+                "keeps FiLM)"
+            )
         self.frozen_blocks = frozen_blocks
         self.block_channels = channels[frozen_blocks:]
         """Channels of each FiLM site: the blocks after the lower trunk, in order."""
-        self.lower_channels = (
-            channels[frozen_blocks - 1] if frozen_blocks else net._bn0.num_features
-        )
         self.out_channels = int(net._bn1.num_features)
         mean = (LITE_MEAN,) * 3 if self.lite else IMAGENET_MEAN
         std = (LITE_STD,) * 3 if self.lite else IMAGENET_STD
