@@ -12,7 +12,7 @@ real arms' pose). :func:`plant_factory` opens the hardware for the robot's lifet
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -20,9 +20,7 @@ import numpy as np
 from services.arms import calibration
 from services.arms.dynamixel import DynamixelPair, open_pair
 from services.arms.settings import ArmsSettings
-
-PlantFactory = Callable[[Any], Any]
-"""workcell -> the arm pair of a new scene."""
+from services.controller.sim.scene import PlantFactory
 
 
 class MirroredPair:
