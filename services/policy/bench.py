@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from services.policy.runtime_names import RUNTIMES
+from services.policy.train_config import PRECISIONS
 
 
 def register(targets: argparse._SubParsersAction) -> None:
@@ -38,9 +39,10 @@ def register(targets: argparse._SubParsersAction) -> None:
     p.add_argument("--runtime", choices=RUNTIMES, default="auto",
                    help="runtime of inference_batch1 (eager is measured too)")  # fmt: skip
     p.add_argument("--freeze-backbone", action="store_true")
-    p.add_argument("--compare-frozen", type=_int_list, default=[], metavar="N,N,...",
-                   help="training samples/s side by side for these frozen_blocks values "
-                   "(the first is the ratios' base), e.g. 0,5,11,15")  # fmt: skip
+    p.add_argument("--compare-frozen", type=_variants, default=[], metavar="N[:P],...",
+                   help="training samples/s side by side for these frozen_blocks values, "
+                   "each with an optional autocast precision P (bf16, f32; default auto); "
+                   "the first is the ratios' base, e.g. 0,15,15:bf16")  # fmt: skip
     p.add_argument("--profile", action="store_true",
                    help="also time a training step's parts (training_profile)")  # fmt: skip
     p.add_argument("--profile-steps", type=int, default=5, help="timed steps of the profile")
@@ -49,11 +51,23 @@ def register(targets: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _int_list(text: str) -> list[int]:
-    try:
-        return [int(v) for v in text.split(",")]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected integers like 0,5,11, got {text!r}") from None
+TrainingVariant = tuple[int, str]
+"""``(frozen_blocks, precision)`` of one training-throughput measurement."""
+
+
+def _variants(text: str) -> list[TrainingVariant]:
+    """``"0,15,15:bf16"`` -> ``[(0, "auto"), (15, "auto"), (15, "bf16")]``."""
+    variants = []
+    for item in text.split(","):
+        blocks, _, precision = item.partition(":")
+        precision = precision or "auto"
+        if not blocks.strip().isdigit() or precision not in PRECISIONS:
+            raise argparse.ArgumentTypeError(
+                f"expected N or N:PRECISION (PRECISION one of {PRECISIONS}), like 0,15,15:bf16; "
+                f"got {item!r}"
+            )
+        variants.append((int(blocks), precision))
+    return variants
 
 
 def count_parameters(model: Any) -> dict[str, int]:
@@ -139,11 +153,13 @@ def _random_checkpoint(folder: Path, freeze: bool) -> Path:
     return folder
 
 
-def training_rate(config: Any, steps: int, batch_size: int, device: str = "cpu") -> dict[str, Any]:
+def training_rate(
+    config: Any, steps: int, batch_size: int, device: str = "cpu", precision: str = "auto"
+) -> dict[str, Any]:
     """Samples/s of ``steps`` timed optimizer steps (after one warm-up) on synthetic data, as
-    ``bivla train`` runs them: with ``config.frozen_blocks`` the per-frame feature cache is on,
-    and warm after the warm-up step (its steady state: every frame met before); on CUDA in
-    bf16 autocast, as ``bivla train --device cuda``."""
+    ``bivla train --precision PRECISION`` runs them: with ``config.frozen_blocks`` the per-frame
+    feature cache is on, and warm after the warm-up step (its steady state: every frame met
+    before); ``auto`` is bf16 autocast on CUDA and float32 on the CPU."""
     import torch
 
     from services.policy.data import collate
@@ -159,7 +175,7 @@ def training_rate(config: Any, steps: int, batch_size: int, device: str = "cpu")
     emb = {t: np.ones(config.text_dim, np.float32) for t in data.tasks} if config.text_dim else None
     where = torch.device(device)
     model = BiVLAModel(config).to(where).train()
-    train = TrainConfig()
+    train = TrainConfig(precision=precision)
     optimizer, cache = make_optimizer(model, train), feature_cache(model, train)
     dtype = autocast_dtype(train.precision, where)
 
@@ -182,23 +198,25 @@ def training_rate(config: Any, steps: int, batch_size: int, device: str = "cpu")
 
 
 def training_comparison(
-    config: Any, frozen: list[int], steps: int, batch_size: int
+    config: Any, variants: list[TrainingVariant], steps: int, batch_size: int
 ) -> dict[str, Any]:
-    """:func:`training_rate` of ``config`` with each ``frozen_blocks`` in ``frozen``, run one
-    after another in this process, interleaved twice (so a slow spell of a shared machine falls
-    on both); ``ratio`` is each one's median samples/s over the first's."""
+    """:func:`training_rate` of ``config`` for each ``(frozen_blocks, precision)`` in
+    ``variants``, run one after another in this process, interleaved twice (so a slow spell of
+    a shared machine falls on both); keyed ``"N"`` (precision auto) or ``"N:P"``; ``ratio`` is
+    each one's median samples/s over the first's."""
     import dataclasses
 
-    rates: dict[int, list[float]] = {n: [] for n in frozen}
-    reports: dict[int, dict[str, Any]] = {}
+    names = [str(n) if p == "auto" else f"{n}:{p}" for n, p in variants]
+    rates: dict[str, list[float]] = {name: [] for name in names}
+    reports: dict[str, dict[str, Any]] = {}
     for _ in range(2):
-        for n in frozen:
-            reports[n] = training_rate(dataclasses.replace(config, frozen_blocks=n), steps,
-                                       batch_size)  # fmt: skip
-            rates[n].append(reports[n]["samples_per_s"])
-    base = float(np.median(rates[frozen[0]]))
-    return {str(n): {**reports[n], "samples_per_s": float(np.median(rates[n])),
-                     "ratio": float(np.median(rates[n])) / base} for n in frozen}  # fmt: skip
+        for name, (n, precision) in zip(names, variants, strict=True):
+            reports[name] = training_rate(dataclasses.replace(config, frozen_blocks=n), steps,
+                                          batch_size, precision=precision)  # fmt: skip
+            rates[name].append(reports[name]["samples_per_s"])
+    base = float(np.median(rates[names[0]]))
+    return {name: {**reports[name], "samples_per_s": float(np.median(rates[name])),
+                   "ratio": float(np.median(rates[name])) / base} for name in names}  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
