@@ -1,4 +1,9 @@
-"""Request and response bodies of the HTTP API (pydantic), and message -> JSON helpers."""
+"""Request and response bodies of the HTTP API (pydantic), and message -> JSON helpers.
+
+The robot's state is the core's :class:`~bivla.messages.RobotStatus` itself: pydantic reads the
+dataclass's fields, so a field added there is in ``/status`` and every control reply (and in
+``/openapi.json``) without a second definition here; enums travel as their strings.
+"""
 
 from __future__ import annotations
 
@@ -74,31 +79,10 @@ class RobotRef(BaseModel):
     robot: str | None = Field(None, max_length=64)
 
 
-class RobotStatusOut(BaseModel):
-    robot: str
-    mode: str
-    clock: str
-    sim_time: float
-    task: str | None = None
-    condition: str | None = None
-    seed: int | None = None
-    episode: str | None = None
-    phase: str | None = None
-    instruction: str | None = None
-    encoder: str | None = None
-    last_outcome: str | None = None
-    fault_reason: str | None = None
-    policy_model: str | None = None
-
-    @classmethod
-    def of(cls, status: RobotStatus) -> RobotStatusOut:
-        return cls(**status_fields(status))
-
-
 class ControlOut(BaseModel):
     ok: bool
     action: str
-    status: RobotStatusOut
+    status: RobotStatus
     instruction: InstructionOut | None = None
 
 
@@ -112,7 +96,7 @@ class ServiceOut(BaseModel):
 
 
 class StatusOut(BaseModel):
-    robot: RobotStatusOut | None = Field(description="null when the robot did not answer")
+    robot: RobotStatus | None = Field(description="null when the robot did not answer")
     robot_error: str | None = None
     services: dict[str, ServiceOut]
     policy_model: str | None = Field(
@@ -130,12 +114,6 @@ class HealthOut(BaseModel):
         "more instances of one service than the gateway keeps"
     )
     dropped_frames: int = Field(description="camera frames dropped: an unknown camera name")
-
-
-def status_fields(status: RobotStatus) -> dict[str, Any]:
-    """A :class:`RobotStatus` as JSON-able values (enums as their strings)."""
-    names = RobotStatusOut.model_fields
-    return {name: getattr(getattr(status, name), "value", getattr(status, name)) for name in names}
 
 
 def event_data(event: Event) -> dict[str, Any]:

@@ -10,10 +10,17 @@ from __future__ import annotations
 import time
 import uuid
 
-from bivla.messages import ControlAction, ControlRequest, EmbedReply, Instruction, RobotMode
+from bivla.messages import (
+    ControlAction,
+    ControlRequest,
+    EmbedReply,
+    Instruction,
+    RobotMode,
+    RobotStatus,
+)
 from services.gateway.deps import Context
 from services.gateway.errors import ServiceUnavailable
-from services.gateway.models import ControlOut, EpisodeIn, InstructionOut, RobotStatusOut
+from services.gateway.models import ControlOut, EpisodeIn, InstructionOut
 from services.gateway.zenoh_bridge import ZenohBridge
 
 
@@ -82,19 +89,17 @@ def start_episode(context: Context, robot: str, body: EpisodeIn) -> ControlOut:
     started = bridge.control(robot, ControlAction.START, ControlRequest(mode=RobotMode(body.mode)))
     if instruction is not None:
         _announce(bridge, robot, instruction.text, instruction.id)
-    return ControlOut(
-        ok=True, action="start", status=RobotStatusOut.of(started.status), instruction=instruction
-    )
+    return ControlOut(ok=True, action="start", status=started.status, instruction=instruction)
 
 
 def robot_action(context: Context, robot: str, action: ControlAction) -> ControlOut:
     """A single control action (stop, e-stop, clear fault) on ``robot``."""
     bridge = context.need_bridge()
     reply = bridge.control(robot, action)
-    return ControlOut(ok=True, action=action.value, status=RobotStatusOut.of(reply.status))
+    return ControlOut(ok=True, action=action.value, status=reply.status)
 
 
-def current_status(context: Context, robot: str) -> RobotStatusOut:
+def current_status(context: Context, robot: str) -> RobotStatus:
     """The robot's status, at most ``status_max_age_s`` old (one query for many readers).
 
     Raises:
@@ -107,4 +112,4 @@ def current_status(context: Context, robot: str) -> RobotStatusOut:
         if cached is None:
             timeout = context.settings.status_timeout_s
             cached = bridge.control(robot, ControlAction.STATUS, None, timeout).status
-        return RobotStatusOut.of(cached)
+        return cached

@@ -147,3 +147,31 @@ def test_status_cache_expires_and_ignores_values_older_than_an_event() -> None:
     assert cache.get("omx0")[0] is None
     cache.put("omx0", "fresh", cache.get("omx0")[1])
     assert cache.get("omx0")[0] == "fresh" and cache.get("omx1")[0] is None
+
+
+def test_the_http_robot_status_is_the_core_robot_status() -> None:
+    """Every field of :class:`RobotStatus` is in the API's schema and JSON, enums as strings:
+    a second, hand-copied status model would miss a field added to the core."""
+    import dataclasses
+
+    from bivla.bus import BusSettings
+    from bivla.messages import ControlAction, Outcome, Phase, RobotMode, RobotStatus
+    from services.gateway.app import create_app
+    from services.gateway.models import ControlOut, StatusOut
+
+    names = [f.name for f in dataclasses.fields(RobotStatus)]
+    schemas = create_app(GatewaySettings(), BusSettings()).openapi()["components"]["schemas"]
+    assert list(schemas["RobotStatus"]["properties"]) == names
+    assert schemas["RobotStatus"]["properties"]["mode"] == {
+        "$ref": "#/components/schemas/RobotMode"
+    }
+    assert schemas["RobotMode"]["enum"] == [m.value for m in RobotMode]
+    status = RobotStatus(robot="omx0", mode=RobotMode.TELEOP, clock="lockstep", sim_time=1.5,
+                         phase=Phase.MOVE, last_outcome=Outcome.SUCCESS, seed=3)  # fmt: skip
+    reply = ControlOut(ok=True, action=ControlAction.STOP.value, status=status).model_dump(
+        mode="json"
+    )
+    assert list(reply["status"]) == names
+    assert (reply["status"]["mode"], reply["status"]["phase"]) == ("teleop", "move")
+    assert (reply["status"]["last_outcome"], reply["status"]["seed"]) == ("success", 3)
+    assert StatusOut.model_fields["robot"].annotation == RobotStatus | None
