@@ -2,7 +2,8 @@
 
 ``import bivla.gym`` then ``gymnasium.make("bivla/TwoTarget-v0", condition="up")``, or with no
 import at all ``gymnasium.make("bivla.gym:bivla/TwoTarget-v0")`` (gymnasium imports the module
-named before the colon). The environments: :class:`services.controller.robot.gym_env.BivlaEnv`.
+named before the colon). The environments: :class:`services.controller.robot.gym_env.BivlaEnv`,
+made by :func:`services.controller.robot.gym_entry.make` (which sets up rendering first).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ def register() -> None:
         if env_id not in gymnasium.registry:
             gymnasium.register(
                 id=env_id,
-                entry_point="services.controller.robot.gym_env:BivlaEnv",
+                entry_point="services.controller.robot.gym_entry:make",
                 kwargs={"task": task},
                 max_episode_steps=MAX_EPISODE_STEPS,
             )

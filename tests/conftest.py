@@ -8,11 +8,13 @@ from collections.abc import Iterator
 import pytest
 from loopback import free_port
 
-# Sets MUJOCO_GL before any test module imports mujoco: MuJoCo reads it once, at import, and a
-# module that imports mujoco first (test_ctl_bilateral_sim) left every later render in that
-# pytest process without a GL platform (`pytest tests/controller` aborted in test_frames).
-import services.simulator  # noqa: F401
 from bivla.bus import BusSettings, embedded_router
+from services.simulator import gl
+
+# MUJOCO_GL before any test module imports mujoco: MuJoCo reads it once, at import, and a module
+# that imports mujoco first (test_ctl_bilateral_sim) left every later render in that pytest
+# process without a GL platform (`pytest tests/controller` aborted in test_frames).
+gl.configure()
 
 
 @pytest.fixture(autouse=True)

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from services.policy.runtime_names import RUNTIMES
+from services.simulator import gl
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -68,6 +69,7 @@ def measure_mode(
 
 
 def run(args: argparse.Namespace) -> int:
+    gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     common = (args.checkpoint, args.task, args.trials, args.seed)
     previous = measure_mode(*common, runtime="torch", batch=1)
     current = measure_mode(*common, runtime=args.runtime, batch=args.batch)

@@ -13,6 +13,7 @@ from pathlib import Path
 from services.evaluation.evaluate import EvalConfig, evaluate
 from services.evaluation.report import report_markdown
 from services.policy.runtime_names import RUNTIME_HELP, RUNTIMES
+from services.simulator import gl
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -84,6 +85,7 @@ def interruptible() -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     interruptible()
     swap = "-swap" if args.instruction_swap else ""
     out = args.out or Path("runs") / "eval" / f"{args.policy.name}-{args.task}{swap}"

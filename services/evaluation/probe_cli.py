@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from bivla.joints import JOINT_NAMES
+from services.simulator import gl
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -38,6 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def probe(args: argparse.Namespace) -> dict[str, Any]:
     """Run the probed trial; the JSON report."""
+    gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     from services.evaluation.probe import ProbingPolicy, alternative_embeddings, probe_report
     from services.evaluation.trial import TrialRunner, TrialSpec, embed
     from services.policy.inference import Policy

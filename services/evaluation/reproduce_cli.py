@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from services.evaluation.plan import Settings, quick_settings
+from services.simulator import gl
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -66,6 +67,7 @@ def settings_from(args: argparse.Namespace) -> Settings:
 
 
 def run(args: argparse.Namespace) -> int:
+    gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     from services.evaluation.eval_cli import interruptible
     from services.evaluation.reproduce import Options, Reproduction
 

@@ -20,6 +20,7 @@ from typing import Any
 
 from bivla.errors import BivlaError
 from services.evaluation.trial import TrialResult, TrialRunner, TrialSpec
+from services.simulator import gl
 
 log = logging.getLogger("bivla.eval.worker")
 
@@ -124,6 +125,7 @@ def _interrupt(signum: int, frame: FrameType | None) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the job on stdin. The arguments (``--worker N --policy DIR``) only label the
     process for ``ps``; the job says everything."""
+    gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     del argv
     logging.basicConfig(
         level=logging.WARNING, stream=sys.stderr, format="%(name)s %(levelname)s %(message)s"

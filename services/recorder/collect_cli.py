@@ -10,9 +10,11 @@ from pathlib import Path
 from bivla import keys
 from bivla.bus import BusSettings
 from bivla.settings import load_settings
+from services.simulator import gl
 
 
 def _run(args: argparse.Namespace) -> int:
+    gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     from services.recorder.collector import run_collection  # zenoh and the recorder: not for --help
 
     tasks = [t.strip() for t in ",".join(args.task).split(",") if t.strip()]

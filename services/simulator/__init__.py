@@ -1,8 +1,9 @@
 """Simulated OpenManipulator-X workcell (MuJoCo): arms, ball, cameras, tasks and their judge.
 
-Importing this package sets ``MUJOCO_GL`` (egl, else osmesa; see :mod:`.gl`) before anything
-imports ``mujoco``. Public API (stable; units: rad, rad/s, N*m; gripper m, m/s, N; arm arrays are
-(5,) in :data:`bivla.joints.JOINT_NAMES` order):
+Importing this package changes no setting; a process that renders calls :func:`.gl.configure`
+before it first imports ``mujoco`` (the commands and service mains do). Public API (stable;
+units: rad, rad/s, N*m; gripper m, m/s, N; arm arrays are (5,) in
+:data:`bivla.joints.JOINT_NAMES` order):
 
 * :mod:`.workcell` -- ``Workcell.for_layout(layout)`` (or a task's ``build_workcell()``): ``model``,
   ``data``, ``step(n=1)`` (1 ms each), ``time``, ``forward()``, ``reset()``, ``ball(name) ->
@@ -36,7 +37,3 @@ the same under ``leader/``; actuators named as their joints; sites ``follower/tc
 ``overhead`` and ``follower/gripper``; balls ``ball`` (+ ``distractor1``, ``distractor2``);
 finger pads ``follower/pad_left``/``pad_right``; spots ``spot/<name>``.
 """
-
-from services.simulator import gl as _gl
-
-_gl.configure()

@@ -2,7 +2,7 @@
 
 Uses the scene's ``<visual><quality shadowsize="0" offsamples="0"/>`` (no shadow map, no
 multisampling), which makes CPU rendering ~80x faster (DESIGN section 7). The OpenGL backend is
-chosen by :mod:`services.simulator.gl` when the package is imported, before ``mujoco`` is.
+the one ``mujoco`` loaded at import: call :func:`services.simulator.gl.configure` before that.
 """
 
 from __future__ import annotations
@@ -42,14 +42,16 @@ class Cameras:
         # One renderer (scene + GL context) per camera, so a camera's scene can be taken now
         # and drawn later (see :meth:`update` and :meth:`draw`).
         self._renderers: dict[str, mujoco.Renderer] = {}
+        gl.configure()  # LP_NUM_THREADS is read when Mesa makes its first context: now
         try:
             for role in CAMERAS:
                 self._renderers[role] = mujoco.Renderer(model, height=height, width=width)
         except (mujoco.FatalError, RuntimeError, OSError, ImportError, AttributeError) as exc:
             self.close()
             raise RenderError(
-                f"cannot create a {width}x{height} offscreen renderer with "
-                f"MUJOCO_GL={gl.configure()} ({exc}); try MUJOCO_GL=osmesa or egl"
+                f"cannot create a {width}x{height} offscreen renderer with mujoco's "
+                f"{gl.loaded_backend()} backend ({exc}); MUJOCO_GL is read at `import mujoco`: "
+                "call services.simulator.gl.configure() before it, or set MUJOCO_GL=egl or osmesa"
             ) from exc
 
     def render(self, camera: str) -> NDArray[np.uint8]:

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from bivla.errors import ConfigError
+from services.simulator import gl
 
 TASK_NAMES = ("two-target", "two-source", "three-ball")
 CONDITIONS = ("up", "down")
@@ -78,6 +79,7 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def _check(args: argparse.Namespace) -> int:
+    gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     from services.simulator.check import CheckOptions, run_check
 
     report = run_check(CheckOptions(policy_size=args.policy_size, frames=args.frames))
@@ -160,6 +162,7 @@ def _print_scripted(rows: list[dict[str, Any]]) -> None:
 
 
 def _snapshot(args: argparse.Namespace) -> int:
+    gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     from services.simulator.cameras import Cameras
     from services.simulator.scripted import run_trial
     from services.simulator.tasks import make_task

@@ -1,28 +1,37 @@
-"""Choose MuJoCo's OpenGL backend before ``mujoco`` is imported.
+"""Choose MuJoCo's OpenGL backend: call :func:`configure` before ``mujoco`` is first imported.
 
-MuJoCo reads ``MUJOCO_GL`` once, at import. Rendering on these CPU machines goes through EGL
-(Mesa, device platform; checked to work here). Where no EGL library is installed but OSMesa is,
-OSMesa is used instead. A ``MUJOCO_GL`` set by the user is left alone (set ``MUJOCO_GL=osmesa``
-by hand where EGL is installed but broken). :mod:`services.simulator` calls :func:`configure` on
-import, so any of its modules may import ``mujoco`` afterwards.
+MuJoCo reads ``MUJOCO_GL`` once, at ``import mujoco``, and picks its GL context type then.
+Importing :mod:`services.simulator` changes nothing; a process that renders calls
+:func:`configure` first: the ``bivla`` commands that render (``robot``, ``eval``, ``collect``,
+``sim``, ``probe``, ``reproduce``, ``teleop``), the evaluation worker and the camera streamer
+mains, and gymnasium's entry point (:mod:`services.controller.robot.gym_entry`). Child
+processes inherit the choice through the environment. :class:`~services.simulator.cameras.Cameras`
+calls it again (for ``LP_NUM_THREADS``, read when Mesa creates its first context) and names
+the backend MuJoCo actually loaded when a renderer cannot be made.
+
+Rendering on these CPU machines goes through EGL (Mesa, device platform). Where no EGL library
+is installed but OSMesa is, OSMesa is used instead. A ``MUJOCO_GL`` set by the user is left
+alone (set ``MUJOCO_GL=osmesa`` by hand where EGL is installed but broken).
 
 Mesa's software rasteriser (llvmpipe) is told to draw on the calling thread
 (``LP_NUM_THREADS=0``) unless the user set it: for the project's small frames its raster threads
-cost more in hand-offs than they gain. `bivla sim check --json` on the 2-core VM, twice each,
-against ``LP_NUM_THREADS=2`` (Mesa's own choice there): a 128x96 camera 1.4-1.6 ms instead of
-2.8-3.6 ms, both cameras at 100 Hz 3.7x realtime instead of 1.6-1.9x. A GPU's EGL driver
-ignores the variable.
+cost more in hand-offs than they gain (``bivla sim check --json``; figures in the simulator's
+README). A GPU's EGL driver ignores the variable.
 """
 
 from __future__ import annotations
 
 import ctypes.util
 import os
+import sys
 
 
 def configure() -> str:
     """Set ``MUJOCO_GL`` (``egl``, else ``osmesa`` if only OSMesa exists) unless already set;
-    return the backend in use. Also defaults ``LP_NUM_THREADS`` to 0 (see the module doc)."""
+    return the backend in use. Also defaults ``LP_NUM_THREADS`` to 0 (see the module doc).
+
+    Idempotent; it takes effect for ``mujoco`` only if called before ``import mujoco``.
+    """
     os.environ.setdefault("LP_NUM_THREADS", "0")
     if "MUJOCO_GL" not in os.environ:
         egl = ctypes.util.find_library("EGL") is not None
@@ -32,3 +41,12 @@ def configure() -> str:
         if backend == "osmesa":
             os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
     return os.environ["MUJOCO_GL"]
+
+
+def loaded_backend() -> str | None:
+    """The GL backend the imported ``mujoco`` renders with (``egl``, ``osmesa``, ``glfw``, ...),
+    or ``None`` before ``mujoco`` is imported or when it has none."""
+    mujoco = sys.modules.get("mujoco")
+    context = getattr(mujoco, "GLContext", None)
+    module = getattr(context, "__module__", "")
+    return module.removeprefix("mujoco.") if module.count(".") == 1 else None

@@ -12,6 +12,7 @@ from bivla.cli.bus_args import add_bus_arguments, bus_settings_from
 from bivla.settings import load_settings
 from services.arms.arm_args import add_arm_arguments, arms_settings_from
 from services.controller.robot.settings import RobotSettings
+from services.simulator import gl
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -58,6 +59,7 @@ def settings_from(args: argparse.Namespace) -> RobotSettings:
 
 
 def _run(args: argparse.Namespace) -> int:
+    gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     from services.controller.robot.main import serve  # the simulator and zenoh: not for --help
 
     return serve(

@@ -28,6 +28,7 @@ from bivla.settings import load_settings
 from services.controller.sim.frames import FrameSettings
 from services.controller.streaming.shared_state import Layout, SharedState, _Header
 from services.controller.streaming.streamer import MujocoSceneRenderer, Streamer, run_pumps
+from services.simulator import gl
 
 log = logging.getLogger("bivla.robot.streamer")
 _PR_SET_PDEATHSIG = 1
@@ -113,6 +114,7 @@ def _serve(session: zenoh.Session, state: SharedState, args: argparse.Namespace,
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     args = _parse(argv)
     logging.basicConfig(level="INFO", format="%(asctime)s %(name)s %(levelname)s %(message)s")
     shm, state = _attach(args)
