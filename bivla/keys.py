@@ -25,7 +25,6 @@ from bivla.messages import (
     Frame,
     Heartbeat,
     Instruction,
-    InstructionEmbedding,
     JointSample,
     Message,
     Observation,
@@ -94,7 +93,6 @@ def robot_wildcard(robot: str = DEFAULT_ROBOT) -> str:
 
 INSTRUCTION: Final = f"{ROOT}/operator/instruction"
 LANGUAGE_EMBED: Final = f"{ROOT}/language/embed"
-LANGUAGE_INSTRUCTION: Final = f"{ROOT}/language/instruction"
 POLICY_CHUNK: Final = f"{ROOT}/policy/chunk"
 RECORDER_STATUS: Final = f"{ROOT}/recorder/status"
 RECORDER_EPISODES: Final = f"{ROOT}/recorder/episodes"
@@ -211,9 +209,9 @@ TOPICS: Final[tuple[KeySpec, ...]] = (
         Instruction,
         None,
         "gateway",
-        ("language", "robot"),
+        ("tools",),
         "on demand",
-        "operator instruction (id + text)",
+        "operator instruction (id + text), after the robot took it with its embedding",
     ),
     KeySpec(
         LANGUAGE_EMBED,
@@ -221,19 +219,9 @@ TOPICS: Final[tuple[KeySpec, ...]] = (
         EmbedRequest,
         EmbedReply,
         "language",
-        ("robot", "tools"),
+        ("gateway", "robot", "tools"),
         "on demand",
-        "texts -> L2-normalised vectors + encoder name",
-    ),
-    KeySpec(
-        LANGUAGE_INSTRUCTION,
-        KeyKind.PUB,
-        InstructionEmbedding,
-        None,
-        "language",
-        ("robot", "gateway"),
-        "on demand",
-        "embedding of each operator instruction",
+        "texts -> L2-normalised vectors + encoder name: where every instruction is embedded",
     ),
     KeySpec(
         POLICY_CHUNK,

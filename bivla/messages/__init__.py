@@ -18,7 +18,6 @@ from bivla.messages.language import (
     EmbedReply,
     EmbedRequest,
     Instruction,
-    InstructionEmbedding,
 )
 from bivla.messages.policy import MAX_CHUNK_ROWS, ActionChunk, Observation
 from bivla.messages.recorder import Empty, EpisodeList, RecorderStatus
@@ -65,7 +64,6 @@ __all__ = [
     "FrameEncoding",
     "Heartbeat",
     "Instruction",
-    "InstructionEmbedding",
     "InvalidMessageError",
     "JointSample",
     "Message",

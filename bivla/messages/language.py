@@ -8,7 +8,7 @@ import numpy as np
 
 from bivla.messages.base import Message, message
 from bivla.messages.fields import ArraySpec, InvalidMessageError
-from bivla.messages.robot import MAX_EMBEDDING_DIM, EmbeddingArray
+from bivla.messages.robot import MAX_EMBEDDING_DIM
 
 MAX_TEXTS: Final = 1024
 """Most texts one :class:`EmbedRequest` may ask for (and rows of an :class:`EmbedReply`)."""
@@ -79,23 +79,3 @@ class EmbedReply(Message):
             raise InvalidMessageError(
                 f"EmbedReply: vectors have {self.vectors.shape[1]} columns, dim says {self.dim}"
             )
-
-
-@message
-class InstructionEmbedding(Message):
-    """The language service's embedding of an operator instruction, on
-    ``bivla/language/instruction``.
-
-    Attributes:
-        instruction_id: id of the :class:`Instruction`.
-        text: its text. robot: its robot.
-        vector: ``(D,)`` float32, L2-normalised.
-        encoder: name of the encoder.
-    """
-
-    TYPE = "instruction_embedding"
-    instruction_id: str
-    text: str
-    robot: str
-    vector: EmbeddingArray
-    encoder: str

@@ -25,8 +25,8 @@ from services.language.validation import TextLimits, check_texts
 _ENCODER_HELP = "; ".join(f"{s.name}: {s.summary}" for s in ENCODERS.values())
 SERVE_DESCRIPTION = (
     "Run the language service: queryable bivla/language/embed (EmbedRequest -> EmbedReply), "
-    "and an embedding on bivla/language/instruction (InstructionEmbedding) for every "
-    "instruction on bivla/operator/instruction. The encoder is loaded and warmed up before "
+    "the one place instructions are embedded (the gateway and the robot ask it). "
+    "The encoder is loaded and warmed up before "
     "the liveliness token bivla/alive/language/<id> appears. Settings come from BIVLA_LANGUAGE_* "
     "(ENCODER, MODEL, ALLOW_DOWNLOAD, CACHE_SIZE, MAX_TEXTS, MAX_CHARS, TORCH_THREADS, DEVICE) "
     "and BIVLA_ZENOH_*; flags override them. Stops cleanly on Ctrl-C / SIGTERM. "

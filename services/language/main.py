@@ -9,23 +9,11 @@ import logging
 import sys
 import threading
 import time
-from collections.abc import Callable
-
-import zenoh
 
 from bivla import keys
-from bivla.bus import (
-    BusSettings,
-    Presence,
-    Received,
-    RequestError,
-    Service,
-    Subscription,
-    open_session,
-)
+from bivla.bus import BusSettings, Presence, RequestError, Service, open_session
 from bivla.bus.rpc import Handler
-from bivla.codec import encode
-from bivla.messages import EmbedReply, EmbedRequest, Instruction, Message
+from bivla.messages import EmbedReply, EmbedRequest, Message
 from services.language.cache import EmbeddingCache
 from services.language.encoders import EncoderOptions, create_encoder
 from services.language.errors import InvalidTextError
@@ -68,22 +56,6 @@ def _embed_handler(service: LanguageService) -> Handler:
     return handle
 
 
-def _instruction_handler(
-    service: LanguageService, session: zenoh.Session
-) -> tuple[Callable[[Received], None], zenoh.Publisher]:
-    publisher = session.declare_publisher(keys.LANGUAGE_INSTRUCTION)
-
-    def handle(received: Received) -> None:
-        try:
-            embedding = service.instruction(received.message)
-        except InvalidTextError as exc:
-            log.warning("not embedding an instruction: %s", exc)
-            return
-        publisher.put(encode(embedding))
-
-    return handle, publisher
-
-
 def _announce(service: LanguageService, ready_s: float, warm_ms: float) -> None:
     encoder = service.encoder
     print(
@@ -102,7 +74,7 @@ def serve(
     service: LanguageService | None = None,
     ready: threading.Event | None = None,
 ) -> None:
-    """Serve ``bivla/language/embed`` and embed ``bivla/operator/instruction`` until ``stop``.
+    """Serve ``bivla/language/embed`` until ``stop``.
 
     The encoder is loaded (unless ``service`` is given) and warmed up before the session opens,
     so the liveliness token ``bivla/alive/language/<id>`` appearing means "ready to answer fast".
@@ -111,7 +83,6 @@ def serve(
     service = service or build_service(settings)
     warm_ms = service.warm_up()
     with open_session(bus) as session:
-        on_instruction, publisher = _instruction_handler(service, session)
         with (
             Service(
                 session,
@@ -120,7 +91,6 @@ def serve(
                 _embed_handler(service),
                 workers=QUERY_WORKERS,
             ),
-            Subscription(session, keys.INSTRUCTION, on_instruction, Instruction),
             Presence(session, SERVICE_NAME) as presence,
         ):
             _announce(service, time.perf_counter() - start, warm_ms)
@@ -129,5 +99,4 @@ def serve(
             while not stop.wait(0.25):
                 presence.beat()
             log.info("stopping")
-        publisher.undeclare()
     log.info("stopped: session closed")

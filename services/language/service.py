@@ -1,6 +1,6 @@
 """The language service's handlers as pure logic: requests in, messages out (no zenoh).
 
-:mod:`services.language.main` wires these to the Zenoh queryable and subscriber.
+:mod:`services.language.main` wires these to the Zenoh queryable.
 """
 
 from __future__ import annotations
@@ -13,11 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bivla.messages import EmbedReply, EmbedRequest, Instruction, InstructionEmbedding
+from bivla.messages import EmbedReply, EmbedRequest
 from services.language.cache import EmbeddingCache
 from services.language.encoders import Encoder
-from services.language.errors import InvalidTextError
-from services.language.validation import TextLimits, check_text, check_texts
+from services.language.validation import TextLimits, check_texts
 
 log = logging.getLogger(__name__)
 WARM_UP_TEXT = "put the ball in the upper box"
@@ -25,13 +24,10 @@ WARM_UP_TEXT = "put the ball in the upper box"
 
 @dataclass
 class ServiceStats:
-    """Counters since start: requests answered, texts encoded (cache misses), instructions
-    embedded, instructions skipped because their text broke the input rules."""
+    """Counters since start: requests answered, texts encoded (cache misses)."""
 
     requests: int = 0
     encoded: int = 0
-    instructions: int = 0
-    rejected_instructions: int = 0
 
 
 class LanguageService:
@@ -92,27 +88,4 @@ class LanguageService:
             self.stats.requests += 1
         return EmbedReply(
             vectors=vectors, encoder=self.encoder.name, dim=self.encoder.dim, compute_ms=compute_ms
-        )
-
-    def instruction(self, instruction: Instruction) -> InstructionEmbedding:
-        """The embedding to publish for an operator instruction.
-
-        Raises:
-            InvalidTextError: its text breaks the input rules.
-        """
-        try:
-            text = check_text(instruction.text, self.limits, f"instruction {instruction.id!r}")
-        except InvalidTextError:
-            with self._stats_lock:
-                self.stats.rejected_instructions += 1
-            raise
-        vectors, _ = self.embed_texts([text])
-        with self._stats_lock:
-            self.stats.instructions += 1
-        return InstructionEmbedding(
-            instruction_id=instruction.id,
-            text=instruction.text,
-            robot=instruction.robot,
-            vector=vectors[0],
-            encoder=self.encoder.name,
         )

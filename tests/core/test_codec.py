@@ -26,7 +26,6 @@ from bivla.messages import (
     Frame,
     Heartbeat,
     Instruction,
-    InstructionEmbedding,
     InvalidMessageError,
     JointSample,
     Message,
@@ -99,7 +98,6 @@ def examples() -> list[Message]:
         Instruction(id="i1", text="put ball upward", robot="omx0", wall_time=3.0),
         EmbedRequest(texts=["put ball upward", "pick ball downward"]),
         EmbedReply(vectors=np.ones((2, 8), np.float32), encoder="minilm", dim=8),
-        InstructionEmbedding(instruction_id="i1", text="t", robot="omx0", vector=vec, encoder="m"),
         Observation(
             robot="omx0",
             episode="e",

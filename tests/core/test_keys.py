@@ -54,7 +54,6 @@ def test_documented_templates_match_the_builders() -> None:
         keys.control("status", "R"),
         keys.INSTRUCTION,
         keys.LANGUAGE_EMBED,
-        keys.LANGUAGE_INSTRUCTION,
         keys.POLICY_CHUNK,
         keys.RECORDER_STATUS,
         keys.RECORDER_EPISODES,

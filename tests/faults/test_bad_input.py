@@ -166,7 +166,7 @@ def test_the_targets_cover_every_service_s_inputs() -> None:
     queryables, subscribed = _targets()
     assert {keys.POLICY_CHUNK, keys.LANGUAGE_EMBED, keys.RECORDER_STATUS,
             keys.RECORDER_EPISODES, keys.control("estop")} <= set(queryables)  # fmt: skip
-    assert {keys.joints(), keys.events(), keys.INSTRUCTION, keys.LANGUAGE_INSTRUCTION,
+    assert {keys.joints(), keys.events(), keys.INSTRUCTION,
             keys.camera("overhead")} <= set(subscribed)  # fmt: skip
 
 

@@ -15,7 +15,7 @@ from gw_helpers import SseReader, gateway, start, stop, wait_alive, wait_until
 
 from bivla import keys
 from bivla.bus import BusSettings, Subscription, open_session
-from bivla.messages import Event, Instruction, InstructionEmbedding
+from bivla.messages import Event, Instruction
 
 pytestmark = [pytest.mark.network, pytest.mark.slow]
 
@@ -128,18 +128,12 @@ def test_bad_input_is_refused_with_a_reason_and_changes_nothing(network) -> None
     assert [e.kind.value for e in seen if e.kind.value != "mode_changed"] == []
 
 
-def test_instruction_reaches_the_robot_and_the_language_service(network) -> None:
+def test_instruction_reaches_the_robot_and_is_announced(network) -> None:
     url, bus = network
     with open_session(bus) as session:
         heard: list[Any] = []
         subs = [
             Subscription(session, keys.INSTRUCTION, lambda r: heard.append(r.message), Instruction),
-            Subscription(
-                session,
-                keys.LANGUAGE_INSTRUCTION,
-                lambda r: heard.append(r.message),
-                InstructionEmbedding,
-            ),
             Subscription(session, keys.events(), lambda r: heard.append(r.message), Event),
         ]
         time.sleep(0.3)
@@ -149,27 +143,18 @@ def test_instruction_reaches_the_robot_and_the_language_service(network) -> None
         assert body["text"] == "put ball downward"
         assert (body["encoder"], body["dim"], body["robot"]) == ("minilm", 384, "omx0")
 
-        def embedded() -> list[InstructionEmbedding]:
-            return [
-                m
-                for m in heard
-                if isinstance(m, InstructionEmbedding) and m.instruction_id == body["id"]
-            ]
-
         def published() -> list[Instruction]:
             return [m for m in heard if isinstance(m, Instruction)]
 
         def robot_events() -> list[Event]:
             return [m for m in heard if isinstance(m, Event) and m.kind.value == "instruction"]
 
-        # three messages on three paths: their order of arrival is not defined
-        embedding = wait_until(embedded, 10, "the language service's embedding")[0]
+        # two messages on two paths: their order of arrival is not defined
         wait_until(published, 10, "the gateway's instruction")
         wait_until(robot_events, 10, "the robot's instruction event")
         time.sleep(0.2)  # a duplicate would arrive about now
         for sub in subs:
             sub.close()
-    assert embedding.encoder == "minilm" and np.isclose(np.linalg.norm(embedding.vector), 1.0)
     assert [(m.id, m.text) for m in published()] == [(body["id"], "put ball downward")]
     assert robot_events()[0].detail["id"] == body["id"]
     status = robot_status(url)

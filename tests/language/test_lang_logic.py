@@ -9,7 +9,7 @@ import pytest
 
 from bivla.codec import decode, encode
 from bivla.errors import ConfigError, DecodeError
-from bivla.messages import EmbedRequest, Instruction
+from bivla.messages import EmbedRequest
 from bivla.settings import load_settings
 from services.language.cache import EmbeddingCache
 from services.language.errors import InvalidTextError
@@ -124,17 +124,6 @@ def test_warm_up_runs_the_encoder_without_caching(counting_encoder) -> None:
     logic = service(counting_encoder)
     assert logic.warm_up() >= 0.0
     assert len(counting_encoder.calls) == 1 and len(logic.cache) == 0
-
-
-def test_an_instruction_becomes_its_embedding(counting_encoder) -> None:
-    logic = service(counting_encoder)
-    message = logic.instruction(Instruction(id="i1", text="put up", robot="omx0", wall_time=1.0))
-    assert (message.instruction_id, message.text, message.robot) == ("i1", "put up", "omx0")
-    assert message.encoder == "counting" and message.vector.shape == (4,)
-    np.testing.assert_array_equal(message.vector, counting_encoder.encode(["put up"])[0])
-    with pytest.raises(InvalidTextError, match="instruction 'i2': empty"):
-        logic.instruction(Instruction(id="i2", text=" ", robot="omx0", wall_time=1.0))
-    assert logic.stats.instructions == 1 and logic.stats.rejected_instructions == 1
 
 
 def test_settings_come_from_the_environment_and_bad_values_are_named(monkeypatch) -> None:

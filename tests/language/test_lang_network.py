@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import threading
 import time
@@ -12,10 +13,10 @@ import numpy as np
 import pytest
 
 from bivla import keys
-from bivla.bus import BusSettings, Subscription, open_session, request
+from bivla.bus import BusSettings, open_session, request
 from bivla.codec import SCHEMA_VERSION, decode, encode
 from bivla.errors import RemoteError
-from bivla.messages import EmbedReply, EmbedRequest, ErrorReply, Instruction, InstructionEmbedding
+from bivla.messages import EmbedReply, EmbedRequest, ErrorReply, Instruction
 from services.language.cache import EmbeddingCache
 from services.language.main import serve
 from services.language.service import LanguageService
@@ -110,25 +111,22 @@ def test_bad_queries_get_error_replies_and_the_service_keeps_serving(client, run
     assert ok.vectors.shape == (1, 384)
 
 
-def test_each_instruction_is_embedded_and_published(client, running, minilm) -> None:
-    got: list[InstructionEmbedding] = []
-    done = threading.Event()
-
-    def on_embedding(received) -> None:
-        got.append(received.message)
-        if received.message.instruction_id == "i2":
-            done.set()
-
-    with Subscription(client, keys.LANGUAGE_INSTRUCTION, on_embedding, InstructionEmbedding):
-        time.sleep(0.2)
-        for ident, text in (("i0", "put ball downward"), ("bad", "\x00"), ("i2", "open it")):
-            message = Instruction(id=ident, text=text, robot="omx0", wall_time=time.time())
-            client.put(keys.INSTRUCTION, encode(message))
-        assert done.wait(10)
-    assert [m.instruction_id for m in got] == ["i0", "i2"]  # the bad one is skipped
-    assert got[0].text == "put ball downward" and got[0].encoder == "minilm"
-    np.testing.assert_allclose(got[0].vector, minilm.encode(["put ball downward"])[0], atol=1e-5)
-    assert running.stats.rejected_instructions == 1
+def test_a_published_instruction_is_not_embedded_again(client, running) -> None:
+    """The language service embeds on request only: an instruction announced on
+    ``bivla/operator/instruction`` (after the gateway had it embedded) costs nothing and publishes
+    nothing under ``bivla/language/``."""
+    heard: list[str] = []
+    subscriber = client.declare_subscriber(
+        f"{keys.ROOT}/language/**", lambda s: heard.append(str(s.key_expr))
+    )
+    before = dataclasses.replace(running.stats)
+    time.sleep(0.2)
+    message = Instruction(id="i0", text="put ball sideways", robot="omx0", wall_time=time.time())
+    client.put(keys.INSTRUCTION, encode(message))
+    time.sleep(0.5)
+    subscriber.undeclare()
+    assert heard == [] and running.stats == before
+    assert "put ball sideways" not in running.cache
 
 
 def test_bivla_embed_via_service(client, router_endpoint, capsys) -> None:

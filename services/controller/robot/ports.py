@@ -22,7 +22,8 @@ class Instruction:
 
     Attributes:
         text: the instruction.
-        embedding: its ``(D,)`` float32 embedding, or ``None`` (the policy embeds ``text``).
+        embedding: its ``(D,)`` float32 embedding, or ``None`` (for a policy without language;
+            over Zenoh the control handler asks the language service for a missing one).
         encoder: the encoder that made ``embedding``.
     """
 
