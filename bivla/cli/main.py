@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 from bivla import __version__
 from bivla.cli.plugins import register_group
+from bivla.cli.standalone import LOG_FORMAT
 from bivla.errors import BivlaError
 
 
@@ -41,9 +42,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"bivla: error: {exc}", file=sys.stderr)
         return 2
     args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s"
-    )
+    logging.basicConfig(level=args.log_level.upper(), format=LOG_FORMAT)
     try:
         return int(args.func(args) or 0)
     except BivlaError as exc:

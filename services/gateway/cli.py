@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import logging
-import sys
-from collections.abc import Sequence
 
 from bivla.cli.bus_args import add_bus_arguments, bus_settings_from
 
@@ -45,21 +42,3 @@ def run(args: argparse.Namespace) -> int:
 
     settings = load_settings(GatewaySettings, host=args.host, port=args.port, robots=args.robots)
     return serve(settings, bus_settings_from(args))
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m services.gateway``."""
-    from bivla.errors import BivlaError
-
-    parser = argparse.ArgumentParser(prog="python -m services.gateway", description=DESCRIPTION)
-    add_arguments(parser)
-    parser.add_argument("--log-level", default="INFO")
-    args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s"
-    )
-    try:
-        return run(args)
-    except BivlaError as exc:
-        print(f"gateway: error: {exc}", file=sys.stderr)
-        return 2

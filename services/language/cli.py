@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
-import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -177,20 +175,3 @@ def _describe(result: dict[str, Any], texts: Sequence[str], vectors: np.ndarray,
         for text, row in zip(texts, vectors, strict=True)
     ]
     return "\n".join([head, *rows])
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``python -m services.language``."""
-    parser = argparse.ArgumentParser(
-        prog="python -m services.language", description=SERVE_DESCRIPTION
-    )
-    parser.add_argument("--log-level", default="WARNING", help="python log level")
-    args = build_serve_parser(parser).parse_args(argv)
-    logging.basicConfig(
-        level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s"
-    )
-    try:
-        return serve_command(args)
-    except BivlaError as exc:
-        print(f"language: error: {exc}", file=sys.stderr)
-        return 2

@@ -1,10 +1,22 @@
+"""``python -m services.policy``: the policy server, with ``bivla policy serve``'s flags and
+``--log-level`` (default INFO)."""
+
+from __future__ import annotations
+
 import sys
 
-from bivla.errors import BivlaError
-from services.policy.serve_cli import main
+from bivla.cli.standalone import run_main
+from services.policy import serve_cli
 
-try:
-    sys.exit(main())
-except BivlaError as exc:
-    print(f"policy: error: {exc}", file=sys.stderr)
-    sys.exit(2)
+DESCRIPTION = "Policy server: answers bivla/policy/chunk."
+
+if __name__ == "__main__":
+    sys.exit(
+        run_main(
+            "python -m services.policy",
+            "policy",
+            DESCRIPTION,
+            serve_cli.add_arguments,
+            serve_cli.run_serve,
+        )
+    )

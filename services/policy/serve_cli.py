@@ -5,8 +5,6 @@ export|compile``."""
 from __future__ import annotations
 
 import argparse
-import logging
-from collections.abc import Sequence
 from pathlib import Path
 
 from bivla.cli.bus_args import add_bus_arguments, bus_settings_from
@@ -51,7 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "Stateless: start several (with --instance) to serve one robot.",
     )
     add_arguments(serve)
-    serve.set_defaults(func=_serve)
+    serve.set_defaults(func=run_serve)
     export = commands.add_parser(
         "export",
         help="copy a checkpoint for shipping (float16 weights, no training state)",
@@ -98,20 +96,8 @@ def _compile(args: argparse.Namespace) -> int:
     return 0
 
 
-def _serve(args: argparse.Namespace) -> int:
+def run_serve(args: argparse.Namespace) -> int:
+    """``bivla policy serve`` and ``python -m services.policy``: flags -> settings -> serve."""
     from services.policy.main import serve  # the model and zenoh: not for --help
 
     return serve(settings_from(args), bus_settings_from(args))
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m services.policy", description="Policy server: answers bivla/policy/chunk."
-    )
-    add_arguments(parser)
-    parser.add_argument("--log-level", default="INFO")
-    args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s"
-    )
-    return _serve(args)

@@ -1,5 +1,30 @@
+"""``python -m services.recorder``: record every episode (settings from ``BIVLA_RECORDER_*``
+and ``BIVLA_ZENOH_*``; ``--root`` and ``--robot`` override; ``--log-level``, default INFO)."""
+
+from __future__ import annotations
+
+import argparse
 import sys
 
-from services.recorder.main import main
+from bivla.bus import BusSettings
+from bivla.cli.standalone import run_main
+from bivla.settings import load_settings
+from services.recorder.main import run
+from services.recorder.settings import RecorderSettings
 
-sys.exit(main())
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--root", help="output folder (BIVLA_RECORDER_ROOT)")
+    parser.add_argument("--robot", help="robot id (BIVLA_RECORDER_ROBOT)")
+
+
+def record(args: argparse.Namespace) -> None:
+    settings = load_settings(RecorderSettings, root=args.root, robot=args.robot)
+    run(settings, load_settings(BusSettings))
+
+
+if __name__ == "__main__":
+    description = "Record every episode: MCAP + dataset."
+    sys.exit(
+        run_main("python -m services.recorder", "recorder", description, add_arguments, record)
+    )

@@ -1,20 +1,16 @@
-"""``python -m services.recorder``: wire settings -> session -> subscription, queryables,
-presence -> run until SIGINT/SIGTERM."""
+"""The recorder's wiring: settings -> session -> subscription, queryables,
+presence -> run until SIGINT/SIGTERM (``python -m services.recorder`` parses its flags in
+``__main__``)."""
 
 from __future__ import annotations
 
-import argparse
 import logging
-import sys
-from collections.abc import Sequence
 
 from bivla import keys
 from bivla.bus import BusSettings, Presence, Service, Subscription, open_session
 from bivla.bus.subscriber import Received
-from bivla.errors import BivlaError
 from bivla.lifecycle import shutdown_on_signals
 from bivla.messages import Empty, EpisodeList, Message
-from bivla.settings import load_settings
 from services.recorder.recorder import Recorder
 from services.recorder.settings import RecorderSettings
 
@@ -58,23 +54,3 @@ def run(settings: RecorderSettings, bus: BusSettings) -> None:
 
 def _deliver(recorder: Recorder, received: Received) -> None:
     recorder.on_message(received.key, received.message, received.received_at, received.payload)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m services.recorder", description="Record every episode: MCAP + dataset."
-    )
-    parser.add_argument("--root", help="output folder (BIVLA_RECORDER_ROOT)")
-    parser.add_argument("--robot", help="robot id (BIVLA_RECORDER_ROBOT)")
-    parser.add_argument("--log-level", default="INFO")
-    args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s"
-    )
-    try:
-        settings = load_settings(RecorderSettings, root=args.root, robot=args.robot)
-        run(settings, load_settings(BusSettings))
-    except BivlaError as exc:
-        print(f"recorder: error: {exc}", file=sys.stderr)
-        return 2
-    return 0

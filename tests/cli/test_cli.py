@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -71,3 +72,44 @@ def test_commands_register_themselves_through_entry_points() -> None:
     )
     with pytest.raises(ConfigError, match=r"no bivla\.nothing entry points: install the package"):
         register_group("bivla.nothing", argparse.ArgumentParser().add_subparsers())
+
+
+SERVICE_MAINS = [
+    ("controller", ["robot"]),
+    ("policy", ["policy", "serve"]),
+    ("gateway", ["gateway"]),
+    ("language", ["language", "serve"]),
+    ("recorder", None),
+]
+
+
+def _flags(help_text: str) -> set[str]:
+    return set(re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", help_text)) - {"--help"}
+
+
+@pytest.mark.parametrize(("package", "command"), SERVICE_MAINS)
+def test_each_service_main_takes_its_bivla_command_s_flags(package, command) -> None:
+    """``python -m services.<package>`` parses in its ``__main__`` only, with the flags of the
+    ``bivla`` command that runs the same service, plus ``--log-level``."""
+    result = subprocess.run([sys.executable, "-m", f"services.{package}", "--help"],
+                            capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith(f"usage: python -m services.{package}")
+    flags = _flags(result.stdout)
+    same = _flags(bivla(*command, "--help").stdout) if command else {"--root", "--robot"}
+    assert flags == same | {"--log-level"}
+
+
+def test_a_service_main_error_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    from bivla.cli.standalone import run_main
+    from bivla.errors import ConfigError
+
+    def add(parser) -> None:
+        parser.add_argument("--seed", type=int)
+
+    def fail(args) -> int:
+        raise ConfigError(f"seed: {args.seed} is not allowed")
+
+    assert run_main("python -m services.x", "x", "", add, fail, argv=["--seed", "3"]) == 2
+    assert capsys.readouterr().err == "x: error: seed: 3 is not allowed\n"
+    assert run_main("python -m services.x", "x", "", add, lambda args: None, argv=[]) == 0

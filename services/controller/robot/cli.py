@@ -4,8 +4,6 @@ bilateral controller). Flags -> :class:`RobotSettings` -> :func:`~.main.serve`."
 from __future__ import annotations
 
 import argparse
-import logging
-from collections.abc import Sequence
 from pathlib import Path
 
 from bivla.cli.bus_args import add_bus_arguments, bus_settings_from
@@ -43,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "events; serves bivla/{robot}/control/*. Settings from BIVLA_ROBOT_* env and flags.",
     )
     add_arguments(parser)
-    parser.set_defaults(func=_run)
+    parser.set_defaults(func=run)
 
 
 def settings_from(args: argparse.Namespace) -> RobotSettings:
@@ -58,25 +56,11 @@ def settings_from(args: argparse.Namespace) -> RobotSettings:
     )
 
 
-def _run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
+    """``bivla robot`` and ``python -m services.controller``: flags -> settings -> serve."""
     gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     from services.controller.robot.main import serve  # the simulator and zenoh: not for --help
 
     return serve(
         settings_from(args), bus_settings_from(args), args.stats_out, arms_settings_from(args)
     )
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m services.controller",
-        description="The robot service: simulator + 1 kHz "
-        "bilateral controller on the Zenoh network.",
-    )
-    add_arguments(parser)
-    parser.add_argument("--log-level", default="INFO")
-    args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s"
-    )
-    return _run(args)
