@@ -31,6 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from services.simulator import gl
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -168,6 +170,7 @@ def _free_port() -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     runtimes = [r.strip() for r in args.runtimes.split(",") if r.strip()]
     report = {
         "target": "chunk", "checkpoint": str(args.checkpoint), "task": args.task,

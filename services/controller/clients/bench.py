@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from services.simulator import gl
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
@@ -146,6 +148,7 @@ def _measure(args: argparse.Namespace, env: dict[str, str], tmp: Path, tap: _Tap
 
 
 def run(args: argparse.Namespace) -> int:
+    gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     from bivla.bus import embedded_router
     from services.controller.replay.demo import scripted_demonstration
     from services.controller.runtime.runstats import percentiles

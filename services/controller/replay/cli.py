@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from bivla.cli.bus_args import add_bus_arguments, bus_settings_from
+from services.simulator import gl
 
 log = logging.getLogger("bivla.replay")
 
@@ -47,6 +48,7 @@ def load_demonstration(spec: str):
 
 
 def run(args: argparse.Namespace) -> int:
+    gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     from bivla import keys
     from bivla.bus import Presence, Service, open_session
     from bivla.lifecycle import shutdown_on_signals
