@@ -10,11 +10,16 @@ at these saturations, so ctrl = torque.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Final
 
 import numpy as np
 from numpy.typing import NDArray
+
+try:  # the ufunc np.clip ends in: same loop and bits, without ~3 us of Python per call
+    from numpy._core.umath import clip as _clip
+except ImportError:  # numpy < 2
+    from numpy.core.umath import clip as _clip  # type: ignore[no-redef]
 
 
 @dataclass(frozen=True)
@@ -43,6 +48,11 @@ class MotorModel:
 
     kt: NDArray[np.float64]
     max_current: NDArray[np.float64]
+    _min_current: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # -max_current once (negation is exact), not on every call: 4 calls a tick
+        object.__setattr__(self, "_min_current", -np.asarray(self.max_current))
 
     @classmethod
     def omx(cls) -> MotorModel:
@@ -59,7 +69,7 @@ class MotorModel:
 
     def saturate_current(self, current: NDArray[np.float64]) -> NDArray[np.float64]:
         """(5,) current (A) clipped to +-max_current."""
-        return np.clip(current, -self.max_current, self.max_current)
+        return _clip(np.asarray(current), self._min_current, self.max_current)
 
     def torque(self, current: NDArray[np.float64]) -> NDArray[np.float64]:
         """(5,) torque (N*m; N) produced by the commanded ``current`` (5,) (A), saturated."""

@@ -61,7 +61,9 @@ class Arm:
     def set_current(self, current: NDArray[np.float64]) -> None:
         """Command motor currents (5,) (A); the motor model saturates and maps them to ctrl."""
         self._current = self.motors.saturate_current(np.asarray(current, dtype=np.float64))
-        self._data.ctrl[self._act] = self.motors.torque(self._current)
+        # = motors.torque(self._current): the current is saturated already, and saturating
+        # again gives the same bits (a clip of a clipped value is the value)
+        self._data.ctrl[self._act] = self.motors.kt * self._current
 
     def set_torque(self, torque: NDArray[np.float64]) -> None:
         """Command torques (5,) (N*m; N), through the current the motor model needs."""

@@ -62,6 +62,7 @@ class BilateralController:
         self._kp, self._kd, self._kf = _vec(g.kp), _vec(g.kd), _vec(g.kf)
         self._hold_kp, self._hold_kd = _pair(g.hold_kp), _pair(g.hold_kd)
         self._fault_kd, self._acc_max = _pair(g.fault_kd), _pair(g.acc_limit)
+        self._acc_min = -self._acc_max  # negated once (exact), not every tick
         self._jn, self._kt = _pair(m.inertia), _pair(m.torque_constant)
         self.guard = LimitGuard(config)
         self.modes = ModeMachine()
@@ -71,8 +72,21 @@ class BilateralController:
         self.acceleration: FloatArray = np.zeros((2, N_JOINTS))
         self.hold_pose: FloatArray = self.angle.copy()
         self.reference: FloatArray = np.zeros((3, N_JOINTS))
+        self._bilateral_out: FloatArray = np.empty((2, N_JOINTS))
+        self._gains = (self._kp, self._kd, self._kf)
+        self._views()
         self.ticks = 0
         self.reset(self.angle)
+
+    def _views(self) -> None:
+        """Per-arm rows of the state arrays, made once: the arrays are updated in place and
+        never rebound, so the views stay current (a tick would otherwise make a dozen)."""
+        obs = self.observers
+        self._angle_l, self._angle_f = self.angle
+        self._vel_l, self._vel_f = obs.velocity
+        self._tau_l, self._tau_f = obs.reaction
+        self._ref_rows = tuple(self.reference)
+        self._hold_kp_l, self._hold_kd_l = self._hold_kp[LEADER], self._hold_kd[LEADER]
 
     # -- state ---------------------------------------------------------------------------
     @property
@@ -105,7 +119,8 @@ class BilateralController:
         """
         if arm == LEADER and self.mode is Mode.AUTONOMOUS:
             return self.reference.copy()
-        return np.stack((self.angle[arm], self.velocity[arm], self.torque[arm]))
+        # np.array of the rows, not np.stack: the same (3, 5) copy at a third of the cost
+        return np.array((self.angle[arm], self.velocity[arm], self.torque[arm]))
 
     # -- commands ------------------------------------------------------------------------
     def reset(self, angle: FloatArray) -> None:
@@ -161,6 +176,17 @@ class BilateralController:
         if reason is not None:
             self.modes.fault(reason)
 
+    def set_leader_state(self, state: FloatArray) -> None:
+        """:meth:`set_leader_reference` of the rows of ``state`` ``(3, 5)`` (angle, velocity,
+        torque), with one range check for the three when all are in range (every tick)."""
+        state = np.asarray(state, dtype=np.float64)
+        if state.shape != self.reference.shape:
+            raise ValueError(f"leader state of shape {state.shape}: expected (3, {N_JOINTS})")
+        if self.guard.reference_in_range(state):
+            self.reference[...] = state
+            return
+        self.set_leader_reference(state[0], state[1], state[2])
+
     def _enter(self, mode: Mode) -> None:
         if mode is Mode.HOLD:
             self.hold_pose[...] = self.angle
@@ -181,7 +207,7 @@ class BilateralController:
             self.modes.fault(reason)
         acc = self.acceleration
         np.minimum(self._acceleration(), self._acc_max, out=acc)
-        np.maximum(acc, -self._acc_max, out=acc)  # NaN passes: saturate_current catches it
+        np.maximum(acc, self._acc_min, out=acc)  # NaN passes: saturate_current catches it
         i_ref = law.current_reference(acc, self.observers.disturbance, self._jn, self._kt)
         current, reason = self.guard.saturate_current(i_ref)
         if reason is not None:
@@ -191,34 +217,35 @@ class BilateralController:
         return self.current
 
     def _acceleration(self) -> FloatArray:
-        mode, vel = self.modes.mode, self.observers.velocity
-        if mode is Mode.TELEOP:
-            lead = self.guard.clamp_angle(self.angle[LEADER])
-            return self._bilateral(lead, vel[LEADER], self.torque[LEADER])
+        """The acceleration references ``(2, 5)`` of the mode; the teleop and autonomous ones
+        are written into a buffer of the controller, valid until the next call (``step``
+        consumes it at once)."""
+        mode = self.modes.mode
         if mode is Mode.AUTONOMOUS:
-            ref_a, ref_v, ref_t = self.reference
-            acc = self._bilateral(ref_a, ref_v, ref_t)
+            ref_a, ref_v, ref_t = self._ref_rows
+            acc = self._bilateral_out
+            acc[FOLLOWER] = law.follower_acceleration(
+                ref_a, ref_v, ref_t, self._angle_f, self._vel_f, self._tau_f, self._gains
+            )
             acc[LEADER] = law.servo_acceleration(
-                ref_a, ref_v, self.angle[LEADER], vel[LEADER], self._hold_kp[0], self._hold_kd[0]
+                ref_a, ref_v, self._angle_l, self._vel_l, self._hold_kp_l, self._hold_kd_l
             )
             return acc
+        if mode is Mode.TELEOP:
+            acc = self._bilateral_out
+            acc[LEADER], acc[FOLLOWER] = law.bilateral_acceleration(
+                self.guard.clamp_angle(self._angle_l),
+                self._vel_l,
+                self._tau_l,
+                self._angle_f,
+                self._vel_f,
+                self._tau_f,
+                self._gains,
+            )
+            return acc
+        vel = self.observers.velocity
         if mode is Mode.HOLD:
             return law.servo_acceleration(
                 self.hold_pose, 0.0, self.angle, vel, self._hold_kp, self._hold_kd
             )
         return law.damping_acceleration(np.nan_to_num(vel), self._fault_kd)
-
-    def _bilateral(
-        self, lead: FloatArray, lead_vel: FloatArray, lead_tau: FloatArray
-    ) -> FloatArray:
-        acc = np.empty((2, N_JOINTS))
-        acc[LEADER], acc[FOLLOWER] = law.bilateral_acceleration(
-            lead,
-            lead_vel,
-            lead_tau,
-            self.angle[FOLLOWER],
-            self.observers.velocity[FOLLOWER],
-            self.torque[FOLLOWER],
-            (self._kp, self._kd, self._kf),
-        )
-        return acc

@@ -28,10 +28,39 @@ def bilateral_acceleration(
     gains: tuple[FloatArray, FloatArray, FloatArray],
 ) -> tuple[FloatArray, FloatArray]:
     """Return ``(acc_l, acc_f)``, rad/s^2, for gains ``(Kp, Kd, Kf)``."""
+    position, force = _position_force(theta_l, vel_l, tau_l, theta_f, vel_f, tau_f, gains)
+    return -position - force, position - force
+
+
+def follower_acceleration(
+    theta_l: FloatArray,
+    vel_l: FloatArray,
+    tau_l: FloatArray,
+    theta_f: FloatArray,
+    vel_f: FloatArray,
+    tau_f: FloatArray,
+    gains: tuple[FloatArray, FloatArray, FloatArray],
+) -> FloatArray:
+    """``acc_f`` of :func:`bilateral_acceleration` alone, rad/s^2 (where ``acc_l`` is not
+    used: the autonomous leader servoes to its reference instead)."""
+    position, force = _position_force(theta_l, vel_l, tau_l, theta_f, vel_f, tau_f, gains)
+    return position - force
+
+
+def _position_force(
+    theta_l: FloatArray,
+    vel_l: FloatArray,
+    tau_l: FloatArray,
+    theta_f: FloatArray,
+    vel_f: FloatArray,
+    tau_f: FloatArray,
+    gains: tuple[FloatArray, FloatArray, FloatArray],
+) -> tuple[FloatArray, FloatArray]:
+    """The differential (position) and common (force) terms of the law."""
     kp, kd, kf = gains
     position = kp * (theta_l - theta_f) + kd * (vel_l - vel_f)
     force = kf * (tau_l + tau_f)
-    return -position - force, position - force
+    return position, force
 
 
 def servo_acceleration(

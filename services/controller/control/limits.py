@@ -19,6 +19,7 @@ import numpy as np
 
 from bivla.joints import ARMS, JOINT_NAMES
 from services.controller.control.config import ControllerConfig
+from services.controller.control.fastops import all_true, clip, in_range, within
 from services.controller.control.filters import FloatArray
 
 
@@ -34,7 +35,7 @@ def _clip_named(
 ) -> tuple[FloatArray, str | None]:
     """Replace non-finite elements by ``fallback`` and clip to ``[lo, hi]`` (same shapes or
     broadcastable); the reason names the first offending element."""
-    if ((value >= lo) & (value <= hi)).all():  # NaN fails both comparisons
+    if in_range(value, lo, hi):  # NaN fails both comparisons
         return value, None
     finite = np.isfinite(value)
     if not finite.all():
@@ -50,7 +51,7 @@ def _clip_named(
         reason = (
             f"{name} of {where} out of range: {value.flat[i]:.6g} not in [{lo_i:.6g}, {hi_i:.6g}]"
         )
-    return np.clip(value, lo, hi), reason
+    return clip(value, lo, hi), reason
 
 
 class LimitGuard:
@@ -69,6 +70,12 @@ class LimitGuard:
         self.current_max = np.asarray(config.motor.current_limit, dtype=np.float64)
         self._velocity_max2 = np.tile(self.velocity_max, pair)
         self._current_max2 = np.tile(self.current_max, pair)
+        # Negated once, not per tick (negation is exact: the same bounds as before).
+        self._velocity_min, self._torque_min = -self.velocity_max, -self.torque_max
+        self._velocity_min2, self._current_min = -self._velocity_max2, -self.current_max
+        self._zero = np.zeros_like(self.velocity_max)
+        self._reference_lo = np.stack((self.angle_min, self._velocity_min, self._torque_min))
+        self._reference_hi = np.stack((self.angle_max, self.velocity_max, self.torque_max))
         self._sat_ticks_max = max(1, round(lim.saturation_fault_s / config.dt))
         self._sat_ticks = np.zeros((2, len(JOINT_NAMES)), dtype=np.int64)
         self._saturated = False
@@ -77,45 +84,52 @@ class LimitGuard:
         self, angle: FloatArray, velocity: FloatArray, torque: FloatArray, fallback: FloatArray
     ) -> tuple[FloatArray, FloatArray, FloatArray, str | None]:
         """Clamp an external leader reference ``(5,)`` each; ``fallback`` is the safe angle."""
-        zero = np.zeros_like(self.velocity_max)
+        zero = self._zero
         a, ra = _clip_named("reference angle", angle, self.angle_min, self.angle_max, fallback)
         v, rv = _clip_named(
-            "reference velocity", velocity, -self.velocity_max, self.velocity_max, zero
+            "reference velocity", velocity, self._velocity_min, self.velocity_max, zero
         )
-        t, rt = _clip_named("reference torque", torque, -self.torque_max, self.torque_max, zero)
+        t, rt = _clip_named("reference torque", torque, self._torque_min, self.torque_max, zero)
         return a, v, t, ra or rv or rt
+
+    def reference_in_range(self, reference: FloatArray) -> bool:
+        """Whether :meth:`clamp_reference` would leave a reference ``(3, 5)`` (rows angle,
+        velocity, torque) as it is, with no reason: one check instead of three."""
+        return in_range(reference, self._reference_lo, self._reference_hi)
 
     def clamp_angle(self, angle: FloatArray) -> FloatArray:
         """Clip angles to the joint range (keeps a reference inside the workspace)."""
-        return np.clip(angle, self.angle_min, self.angle_max)
+        return clip(angle, self.angle_min, self.angle_max)
 
     def check_measured(self, angle: FloatArray, velocity: FloatArray) -> str | None:
         """Reason when a measured angle or speed ``(2, 5)`` breaches its limit, else ``None``."""
         lo, hi = self._measured_lo, self._measured_hi
+        if in_range(angle, lo, hi) and within(velocity, self._velocity_max2):
+            return None  # the common case, checked at once; the reasons below
         _, reason = _clip_named("measured angle", angle, lo, hi, angle)
         if reason is not None:
             return reason
         _, reason = _clip_named(
-            "measured velocity", velocity, -self._velocity_max2, self._velocity_max2, velocity
+            "measured velocity", velocity, self._velocity_min2, self._velocity_max2, velocity
         )
         return reason
 
     def saturate_current(self, current: FloatArray) -> tuple[FloatArray, str | None]:
         """Clip a ``(2, 5)`` current request to the limit; reason on NaN or long saturation."""
-        over = ~(np.abs(current) <= self._current_max2)  # NaN counts as over
-        if not over.any():
+        if within(current, self._current_max2):  # NaN counts as over
             if self._saturated:
                 self._sat_ticks[...] = 0
                 self._saturated = False
             return current, None
+        over = ~(np.abs(current) <= self._current_max2)
         finite = np.isfinite(current)
-        if not finite.all():
+        if not all_true(finite):
             _, where = _first_bad(~finite)
-            out = np.clip(np.where(finite, current, 0.0), -self.current_max, self.current_max)
+            out = clip(np.where(finite, current, 0.0), self._current_min, self.current_max)
             return out, f"current of {where} is not finite"
         self._saturated = True
         self._sat_ticks = np.where(over, self._sat_ticks + 1, 0)
-        out = np.clip(current, -self.current_max, self.current_max)
+        out = clip(current, self._current_min, self.current_max)
         if (self._sat_ticks >= self._sat_ticks_max).any():
             _, where = _first_bad(self._sat_ticks >= self._sat_ticks_max)
             ticks = int(self._sat_ticks.max())

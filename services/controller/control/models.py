@@ -63,8 +63,13 @@ class PlanarGravity:
 
     def __call__(self, angle: FloatArray) -> FloatArray:
         """Gravity load, N*m, shape ``(..., 5)`` for ``angle`` of shape ``(..., 5)``."""
+        angle = np.asarray(angle, dtype=np.float64)
+        if angle.shape == (2, 5):  # the controller's pair, every tick: no reshapes, no loop
+            (_, l2, l3, l4, _), (_, f2, f3, f4, _) = angle.tolist()
+            (l2, l3, l4), (f2, f3, f4) = self._one(l2, l3, l4), self._one(f2, f3, f4)
+            return np.array(((0.0, l2, l3, l4, 0.0), (0.0, f2, f3, f4, 0.0)))
         shape = np.shape(angle)
-        rows = np.asarray(angle, dtype=np.float64).reshape(-1, 5).tolist()
+        rows = angle.reshape(-1, 5).tolist()
         loads = [(0.0, *self._one(q[1], q[2], q[3]), 0.0) for q in rows]
         return np.array(loads, dtype=np.float64).reshape(shape)
 

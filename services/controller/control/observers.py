@@ -69,7 +69,8 @@ class Observers:
         v = self._vel.update(angle)
         tau_m = self._kt * current
         gdv = self._gd * v
-        self.disturbance[...] = self._dob.update(tau_m + gdv) - gdv
+        # out=: the same subtraction, written in place (no temporary and copy per tick)
+        np.subtract(self._dob.update(tau_m + gdv), gdv, out=self.disturbance)
         grv = self._gr * v
         load = self._friction(v) + self._gravity(angle)
-        self.reaction[...] = self._rfob.update(tau_m - load + grv) - grv
+        np.subtract(self._rfob.update(tau_m - load + grv), grv, out=self.reaction)

@@ -273,7 +273,7 @@ class AutonomousEpisode(Episode):
         if controller.mode is Mode.HOLD:
             controller.set_mode(Mode.AUTONOMOUS)  # first chunk, or fresh chunks again
         if controller.mode is Mode.AUTONOMOUS:
-            controller.set_leader_reference(reference[0], reference[1], reference[2])
+            controller.set_leader_state(reference)
 
     def _hold_cause(self, now: float) -> str | None:
         """Why the follower must hold at ``now``; ``None``: it may follow the chunks (or

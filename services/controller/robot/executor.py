@@ -260,5 +260,9 @@ class ChunkExecutor:
         if merged is None:  # the 1 kHz loop reads each slot ~20 times: merge it once
             weights = np.exp(-self.config.ensemble_m * np.arange(len(predictions)))
             weights /= weights.sum()
-            merged = self._merged[slot] = np.tensordot(weights, np.stack(predictions), axes=1)
+            # np.tensordot(weights, stacked, axes=1) without its Python: the same dot call
+            stacked = np.stack(predictions)
+            n = len(predictions)
+            flat = np.dot(weights.reshape(1, n), stacked.reshape(n, -1))
+            merged = self._merged[slot] = flat.reshape(stacked.shape[1:])
         return merged
