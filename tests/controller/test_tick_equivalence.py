@@ -15,7 +15,8 @@ from services.controller.control import fastops, law
 from services.controller.control.config import ControllerConfig
 from services.controller.control.controller import FOLLOWER, LEADER, BilateralController
 from services.controller.control.limits import LimitGuard, _first_bad
-from services.controller.control.models import PlanarGravity
+from services.controller.control.filters import LowPass, PseudoDifferentiator
+from services.controller.control.models import FrictionModel, PlanarGravity
 from services.controller.control.modes import Mode
 from services.controller.control.observers import Observers
 from services.controller.robot.executor import ChunkExecutor
@@ -240,19 +241,28 @@ def test_gravity_of_a_pair_is_the_row_by_row_one() -> None:
 
 
 def test_observer_update_is_the_old_expression() -> None:
+    """Against the observers as they were: a differentiator and two low-passes of their own."""
     rng = np.random.default_rng(8)
-    gravity = PlanarGravity(CFG.gravity)
-    new, old = (Observers(CFG, gravity, np.stack((POSE, POSE))) for _ in range(2))
+    gravity, obs, motor = PlanarGravity(CFG.gravity), CFG.observer, CFG.motor
+    start = np.stack((POSE, POSE))
+    new = Observers(CFG, gravity, start)
+    jn, kt = np.tile(motor.inertia, (2, 1)), np.tile(motor.torque_constant, (2, 1))
+    gd, gr = np.tile(obs.dob_cutoff, (2, 1)) * jn, np.tile(obs.rfob_cutoff, (2, 1)) * jn
+    friction = FrictionModel(CFG.friction, (2, 5))
+    vel = PseudoDifferentiator(obs.velocity_cutoff, CFG.dt, start)
+    dob = LowPass(obs.dob_cutoff, CFG.dt, np.zeros((2, 5)))
+    rest = np.zeros((2, 5))
+    rfob = LowPass(obs.rfob_cutoff, CFG.dt, kt * rest - gravity(start) - friction(rest))
     for _ in range(500):
         angle, current = POSE + rng.normal(0, 0.05, (2, 5)), rng.normal(0, 1.0, (2, 5))
         new.update(angle, current)
-        v = old._vel.update(angle)
-        tau_m, gdv, grv = old._kt * current, old._gd * v, old._gr * v
-        old.disturbance[...] = old._dob.update(tau_m + gdv) - gdv
-        load = old._friction(v) + old._gravity(angle)
-        old.reaction[...] = old._rfob.update(tau_m - load + grv) - grv
-        for name in ("velocity", "disturbance", "reaction"):
-            assert same(getattr(new, name), getattr(old, name))
+        v = vel.update(angle)
+        tau_m, gdv, grv = kt * current, gd * v, gr * v
+        disturbance = dob.update(tau_m + gdv) - gdv
+        load = friction(v) + gravity(angle)
+        reaction = rfob.update(tau_m - load + grv) - grv
+        assert same(new.velocity, v)
+        assert same(new.disturbance, disturbance) and same(new.reaction, reaction)
 
 
 # -- executor -----------------------------------------------------------------------------

@@ -45,21 +45,30 @@ class Observers:
         self._friction = FrictionModel(config.friction, angle.shape)
         self._gravity = gravity
         self._vel = PseudoDifferentiator(obs.velocity_cutoff, config.dt, angle)
-        self._dob = LowPass(obs.dob_cutoff, config.dt, np.zeros_like(angle))
-        self._rfob = LowPass(obs.rfob_cutoff, config.dt, np.zeros_like(angle))
+        # The DOB and the RFOB are one low-pass over a stacked state ``(2, ...)`` (row 0 the
+        # DOB, row 1 the RFOB): each numpy call then does both, element by element as before.
+        pair = (2, *angle.shape)
+        cutoff = np.stack((full(obs.dob_cutoff), full(obs.rfob_cutoff)))
+        self._filters = LowPass(cutoff, config.dt, np.zeros(pair))
+        self._g = np.stack((self._gd, self._gr))  # g * J_n of each observer
+        self._gv = np.zeros(pair)  # g * J_n * v of each, this tick
+        self._u = np.zeros(pair)  # the filters' inputs, this tick
+        self._out = np.zeros(pair)  # (disturbance, reaction): the filtered minus g * J_n * v
+        self._gv_rows, self._u_rows = tuple(self._gv), tuple(self._u)
         self.velocity: FloatArray = self._vel.v
-        self.disturbance: FloatArray = np.zeros_like(angle)
-        self.reaction: FloatArray = np.zeros_like(angle)
+        self.disturbance: FloatArray = self._out[0]
+        self.reaction: FloatArray = self._out[1]
         self.reset(angle, np.zeros_like(angle))
 
     def reset(self, angle: FloatArray, current: FloatArray) -> None:
         """Restart at rest at ``angle`` with ``current`` (A) holding the arm (steady state)."""
         self._vel.reset(angle)
         tau = self._kt * current
-        self._dob.reset(tau)
-        self._rfob.reset(tau - self._gravity(angle) - self._friction(np.zeros_like(angle)))
+        dob, rfob = self._filters.y
+        dob[...] = tau
+        rfob[...] = tau - self._gravity(angle) - self._friction(np.zeros_like(angle))
         self.disturbance[...] = tau
-        self.reaction[...] = self._rfob.y
+        self.reaction[...] = rfob
 
     def update(self, angle: FloatArray, current: FloatArray) -> None:
         """Advance one tick with new angles ``(..., 5)`` and the current applied meanwhile (A).
@@ -68,9 +77,10 @@ class Observers:
         """
         v = self._vel.update(angle)
         tau_m = self._kt * current
-        gdv = self._gd * v
-        # out=: the same subtraction, written in place (no temporary and copy per tick)
-        np.subtract(self._dob.update(tau_m + gdv), gdv, out=self.disturbance)
-        grv = self._gr * v
+        (gdv, grv), (u_dob, u_rfob) = self._gv_rows, self._u_rows
+        np.multiply(self._g, v, out=self._gv)  # gdv and grv at once
+        np.add(tau_m, gdv, out=u_dob)
         load = self._friction(v) + self._gravity(angle)
-        np.subtract(self._rfob.update(tau_m - load + grv), grv, out=self.reaction)
+        np.subtract(tau_m, load, out=u_rfob)  # tau_m - load + grv
+        u_rfob += grv
+        np.subtract(self._filters.update(self._u), self._gv, out=self._out)
