@@ -14,8 +14,8 @@ import pytest
 from services.controller.control import fastops, law
 from services.controller.control.config import ControllerConfig
 from services.controller.control.controller import FOLLOWER, LEADER, BilateralController
-from services.controller.control.limits import LimitGuard, _first_bad
 from services.controller.control.filters import LowPass, PseudoDifferentiator
+from services.controller.control.limits import LimitGuard, _first_bad
 from services.controller.control.models import FrictionModel, PlanarGravity
 from services.controller.control.modes import Mode
 from services.controller.control.observers import Observers
