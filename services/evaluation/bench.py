@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from services.policy.runtime_names import RUNTIMES
+from services.policy.runtime.names import RUNTIMES
 from services.simulator import gl
 
 ROOT = Path(__file__).resolve().parents[2]

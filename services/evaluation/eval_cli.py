@@ -12,7 +12,7 @@ from pathlib import Path
 
 from services.evaluation.evaluate import EvalConfig, evaluate
 from services.evaluation.report import report_markdown
-from services.policy.runtime_names import RUNTIME_HELP, RUNTIMES
+from services.policy.runtime.names import RUNTIME_HELP, RUNTIMES
 from services.simulator import gl
 
 

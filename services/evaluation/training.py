@@ -45,7 +45,7 @@ def load_samples(
 ) -> tuple[Any, Any, list[str], dict[str, Any] | None]:
     """The DABI samples of ``roots`` (as ``bivla train`` loads them), their stats, their task
     strings and, for Bi-VLA, one embedding per task by the model's encoder."""
-    from services.policy.dabi import load_dataset
+    from services.policy.data.dabi import load_dataset
 
     template = policy_config(model, settings, 1 if model.variant == "bi-vla" else 0)
     dataset, stats, tasks = load_dataset(
@@ -68,8 +68,8 @@ def train_model(
         services.recorder.errors.DatasetError, services.policy.errors.PolicyConfigError: bad data
             or settings.
     """
-    from services.policy.train_config import TrainConfig, default_lr_decay_steps
-    from services.policy.training import train
+    from services.policy.training.config import TrainConfig, default_lr_decay_steps
+    from services.policy.training.loop import train
 
     dataset, stats, tasks, embeddings = load_samples(model, roots, settings)
     dim = len(next(iter(embeddings.values()))) if embeddings else 0

@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from services.policy.runtime_names import RUNTIMES
-from services.policy.train_config import PRECISIONS
+from services.policy.runtime.names import RUNTIMES
+from services.policy.training.config import PRECISIONS
 
 
 def register(targets: argparse._SubParsersAction) -> None:
@@ -162,12 +162,12 @@ def training_rate(
     before); ``auto`` is bf16 autocast on CUDA and float32 on the CPU."""
     import torch
 
-    from services.policy.data import collate
+    from services.policy.data.samples import collate
+    from services.policy.data.synthetic import SyntheticDabi
     from services.policy.modeling.act import BiVLAModel
     from services.policy.processing import compute_stats
-    from services.policy.synthetic import SyntheticDabi
-    from services.policy.train_config import TrainConfig
-    from services.policy.training import _step, autocast_dtype, feature_cache, make_optimizer
+    from services.policy.training.config import TrainConfig
+    from services.policy.training.loop import _step, autocast_dtype, feature_cache, make_optimizer
 
     data = SyntheticDabi(batch_size, config.chunk_size, config.image_size)
     samples = [data[i] for i in range(batch_size)]
@@ -269,14 +269,14 @@ def measure(args: argparse.Namespace, checkpoint: Path) -> dict[str, Any]:
 def training_profile(
     config: Any, steps: int, batch_size: int, datasets: list[Path]
 ) -> dict[str, Any]:
-    """:func:`services.policy.profile.profile_steps` on synthetic samples and, given
+    """:func:`services.policy.training.profile.profile_steps` on synthetic samples and, given
     ``datasets``, on those recorded datasets (random embeddings: a run embeds once)."""
-    from services.policy.synthetic import SyntheticDabi
+    from services.policy.data.synthetic import SyntheticDabi
 
     synthetic = SyntheticDabi(64, config.chunk_size, config.image_size)
     profiles: dict[str, Any] = {"synthetic": _profile(config, synthetic, steps, batch_size)}
     if datasets:
-        from services.policy.dabi import DabiDataset
+        from services.policy.data.dabi import DabiDataset
 
         real = DabiDataset(datasets, config.chunk_size, tuple(config.image_size), range(10))
         profiles["dataset"] = {"folders": [str(d) for d in datasets], "samples": len(real),
@@ -293,9 +293,9 @@ def _random_embeddings(tasks: list[str], dim: int) -> dict[str, np.ndarray]:
 def _profile(config: Any, dataset: Any, steps: int, batch_size: int) -> dict[str, float]:
     from services.policy.modeling.act import BiVLAModel
     from services.policy.processing import compute_stats
-    from services.policy.profile import profile_steps, random_fetch
-    from services.policy.train_config import TrainConfig
-    from services.policy.training import make_optimizer
+    from services.policy.training.config import TrainConfig
+    from services.policy.training.loop import make_optimizer
+    from services.policy.training.profile import profile_steps, random_fetch
 
     fetch = random_fetch(dataset, batch_size)
     stats = compute_stats(fetch(0))

@@ -39,7 +39,7 @@ class PolicyConfig:
         freeze_backbone: train only FiLM, projections and transformer, not the convolutions.
         frozen_blocks: the stem and the first this many MBConv blocks (of 16) keep their
             pretrained weights and carry no FiLM, so training computes their output once per
-            camera frame (:mod:`services.policy.feature_cache`) and never back-propagates
+            camera frame (:mod:`services.policy.training.feature_cache`) and never back-propagates
             through them; FiLM starts at the next block. 0: FiLM after every block and every
             convolution trained (the paper's encoder). At most :data:`MAX_FROZEN_BLOCKS`.
         dim_model, n_heads, dim_feedforward, dropout: transformer sizes.

@@ -2,8 +2,9 @@
 
 The CVAE latent is z = 0 at inference (as ACT). Outputs are de-normalised to physical units:
 leader angle (rad; m), velocity (rad/s; m/s), torque (N*m; N) in ``STATE_NAMES`` order. The
-forward pass runs on a :mod:`runtime <services.policy.runtime>` (OpenVINO on CPU by default,
-torch as the reference); :meth:`Policy.predict_many` answers several observations in one pass.
+forward pass runs on a :mod:`runtime <services.policy.runtime.backends>` (OpenVINO on CPU by
+default, torch as the reference); :meth:`Policy.predict_many` answers several observations in
+one pass.
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ from bivla.messages import ActionChunk, Observation
 from services.policy.checkpoint import Checkpoint, load_checkpoint
 from services.policy.configuration import PolicyConfig
 from services.policy.errors import CheckpointError, ObservationError
-from services.policy.export import ExportKey, config_digest
 from services.policy.modeling.act import BiVLAModel, PolicyBatch
 from services.policy.processing import (
     NormStats,
@@ -28,7 +28,8 @@ from services.policy.processing import (
     prepare_image,
     to_chunk,
 )
-from services.policy.runtime import Runtime, TorchRuntime, open_runtime
+from services.policy.runtime.backends import Runtime, TorchRuntime, open_runtime
+from services.policy.runtime.export import ExportKey, config_digest
 
 Inputs = tuple[np.ndarray, np.ndarray, "np.ndarray | None"]
 """A prepared observation: normalised state (15,), images (N_cam, 3, H, W) in [0, 1] and the
@@ -76,7 +77,7 @@ class Policy:
     ) -> Policy:
         """Load a checkpoint folder (``config.json``, ``model.safetensors``, ``stats.json``)
         onto the runtime ``runtime`` (``auto``, ``openvino``, ``torch``; see
-        :func:`~services.policy.runtime.open_runtime`); ``cache_root``: where exports live.
+        :func:`~services.policy.runtime.backends.open_runtime`); ``cache_root``: where exports live.
 
         Raises:
             CheckpointError: unreadable or inconsistent files. PolicyConfigError: bad runtime.

@@ -1,6 +1,6 @@
 """``bivla policy serve`` / ``python -m services.policy``: run the policy server on the Zenoh
-network (flags -> :class:`PolicySettings` -> :func:`services.policy.main.serve`); ``bivla policy
-export|compile``."""
+network (flags -> :class:`PolicySettings` -> :func:`services.policy.serving.main.serve`);
+``bivla policy export|compile``."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ from pathlib import Path
 
 from bivla.cli.bus_args import add_bus_arguments, bus_settings_from
 from bivla.settings import load_settings
-from services.policy.runtime_names import RUNTIME_HELP, RUNTIMES
-from services.policy.settings import PolicySettings
+from services.policy.runtime.names import RUNTIME_HELP, RUNTIMES
+from services.policy.serving.settings import PolicySettings
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -84,8 +84,8 @@ def _export(args: argparse.Namespace) -> int:
 def _compile(args: argparse.Namespace) -> int:
     import time
 
-    from services.policy.export import default_cache_root
     from services.policy.inference import Policy
+    from services.policy.runtime.export import default_cache_root
 
     start = time.perf_counter()
     policy = Policy.load(args.checkpoint, "cpu", args.threads, "openvino", args.cache)
@@ -98,6 +98,6 @@ def _compile(args: argparse.Namespace) -> int:
 
 def run_serve(args: argparse.Namespace) -> int:
     """``bivla policy serve`` and ``python -m services.policy``: flags -> settings -> serve."""
-    from services.policy.main import serve  # the model and zenoh: not for --help
+    from services.policy.serving.main import serve  # the model and zenoh: not for --help
 
     return serve(settings_from(args), bus_settings_from(args))

@@ -10,12 +10,12 @@
   seed are columns of ``meta/episodes``); ``BIVLA_RECORDER_ONLY_SUCCESS=1`` keeps failures in
   the raw log only. ``bivla collect`` runs its own recorder with ``only_success`` into
   ``--out``, so a collected folder holds exactly the kept demonstrations
-  (:mod:`.collect`); :class:`services.policy.dabi.DabiDataset` can also filter by ``outcomes``.
+  (:mod:`.collect`); :class:`services.policy.data.dabi.DabiDataset` can also filter by ``outcomes``.
 * Crash safety: files are written under temporary names and renamed; ``meta/episodes`` is the
   commit point; on start the writer deletes uncommitted files and :mod:`.recovery` rebuilds
   logged-but-unwritten episodes and discards (with a log line) those cut by a crash.
 * ``bivla dataset info|validate|plot`` (:mod:`.cli`). DABI training samples are the policy's
-  (:mod:`services.policy.dabi`): the recorder does not need torch.
+  (:mod:`services.policy.data.dabi`): the recorder does not need torch.
 
 Logic modules never import zenoh; only :mod:`.main` does.
 """

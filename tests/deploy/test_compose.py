@@ -15,7 +15,7 @@ from bivla.deploy.topology import topology
 from services.controller.robot.settings import RobotSettings
 from services.gateway.settings import GatewaySettings
 from services.language.settings import LanguageSettings
-from services.policy.settings import PolicySettings
+from services.policy.serving.settings import PolicySettings
 from services.recorder.settings import RecorderSettings
 
 ROOT = Path(__file__).resolve().parents[2]

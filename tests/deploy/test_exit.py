@@ -135,7 +135,6 @@ def test_a_policy_server_signalled_while_loading_exits_within_2_s(
 
 def _recorder_stream(session) -> None:
     """One short synthetic episode (events, 1 kHz joints, frames), published at full speed."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "recorder"))
     from rec_synthetic import episode_stream
 
     _recorder_stream.count = getattr(_recorder_stream, "count", 0) + 1

@@ -15,10 +15,10 @@ TINY = dict(
 
 def tiny_checkpoint(out: Path, steps: int = 3) -> Path:
     """A tiny Bi-ACT checkpoint trained for ``steps`` steps on synthetic DABI samples."""
+    from services.policy.data.synthetic import SyntheticDabi
     from services.policy.processing import compute_stats
-    from services.policy.synthetic import SyntheticDabi
-    from services.policy.train_config import TrainConfig
-    from services.policy.training import train
+    from services.policy.training.config import TrainConfig
+    from services.policy.training.loop import train
 
     config = PolicyConfig(variant="bi-act", **TINY)
     dataset = SyntheticDabi(size=2, chunk_size=config.chunk_size, image_size=(32, 18))

@@ -10,7 +10,7 @@ import pytest
 from services.evaluation.bench import measure_mode
 from services.evaluation.roundtrip import measure, real_observation
 from services.policy.inference import Policy
-from services.policy.runtime import EQUIVALENCE_TOL
+from services.policy.runtime.backends import EQUIVALENCE_TOL
 
 ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = ROOT / "checkpoints" / "bi-vla-default"

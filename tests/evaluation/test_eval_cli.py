@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from services.evaluation.report import check_report
-from services.policy.export import import_openvino
-from services.policy.runtime import has_native
+from services.policy.runtime.backends import has_native
+from services.policy.runtime.export import import_openvino
 
 pytestmark = pytest.mark.slow
 

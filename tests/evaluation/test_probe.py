@@ -97,10 +97,10 @@ def _tiny_minilm_checkpoint(out: Path) -> Path:
     from eval_helpers import TINY
 
     from services.policy.configuration import PolicyConfig
+    from services.policy.data.synthetic import SyntheticDabi
     from services.policy.processing import compute_stats
-    from services.policy.synthetic import SyntheticDabi
-    from services.policy.train_config import TrainConfig
-    from services.policy.training import train
+    from services.policy.training.config import TrainConfig
+    from services.policy.training.loop import train
 
     config = PolicyConfig(variant="bi-vla", encoder="minilm", text_dim=384, **TINY)
     dataset = SyntheticDabi(size=2, chunk_size=config.chunk_size, image_size=(32, 18))

@@ -1,12 +1,9 @@
 """Raw episode logs and datasets for the export and view tests, from the recorder's synthetic
-episode (``tests/recorder/rec_synthetic.py``: 1 kHz joints, 100 Hz JPEG frames, events)."""
+episode (``tests/rec_synthetic.py``: 1 kHz joints, 100 Hz JPEG frames, events)."""
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "recorder"))
 
 from rec_helpers import write_dataset
 from rec_synthetic import episode_stream

@@ -52,10 +52,10 @@ def observation(embedding=None, encoder=None, jpeg: bool = True) -> Observation:
 
 def trained_tiny_checkpoint(out, variant: str = "bi-vla", steps: int = 3):
     """A tiny checkpoint trained for a few steps on synthetic DABI samples (seconds)."""
+    from services.policy.data.synthetic import SyntheticDabi
     from services.policy.processing import compute_stats
-    from services.policy.synthetic import SyntheticDabi
-    from services.policy.train_config import TrainConfig
-    from services.policy.training import train
+    from services.policy.training.config import TrainConfig
+    from services.policy.training.loop import train
 
     config = tiny_config(variant=variant)
     dataset = SyntheticDabi(size=2, chunk_size=config.chunk_size, image_size=(32, 18))

@@ -13,7 +13,7 @@ from bivla import keys
 from bivla.bus import RequestError, Service, open_session
 from bivla.codec import encode
 from bivla.messages import ControlReply, ControlRequest, RobotStatus
-from services.policy.dabi import DabiDataset
+from services.policy.data.dabi import DabiDataset
 from services.recorder.collector import run_collection
 from services.recorder.dataset import Dataset
 from services.recorder.validate import validate

@@ -12,7 +12,7 @@ from typing import Any
 
 from services.policy.configuration import VARIANTS, PolicyConfig
 from services.policy.errors import PolicyConfigError
-from services.policy.train_config import PRECISIONS
+from services.policy.training.config import PRECISIONS
 
 log = logging.getLogger(__name__)
 ENCODER_NAMES = ("minilm", "siglip", "distilbert")
@@ -93,8 +93,8 @@ def encode_tasks(name: str, tasks: list[str]) -> tuple[dict[str, Any], int]:
 
 
 def train_config_from(args: argparse.Namespace) -> Any:
-    """The :class:`~services.policy.train_config.TrainConfig` of ``bivla train``'s flags."""
-    from services.policy.train_config import TrainConfig, default_lr_decay_steps
+    """The :class:`~services.policy.training.config.TrainConfig` of ``bivla train``'s flags."""
+    from services.policy.training.config import TrainConfig, default_lr_decay_steps
 
     decay = args.lr_decay_steps
     return TrainConfig(
@@ -135,8 +135,8 @@ def load_init(args: argparse.Namespace) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
-    from services.policy.dabi import load_dataset
-    from services.policy.training import train
+    from services.policy.data.dabi import load_dataset
+    from services.policy.training.loop import train
 
     if args.encoder not in ENCODER_NAMES and args.variant == "bi-vla":
         raise PolicyConfigError(f"--encoder must be one of {ENCODER_NAMES}, got {args.encoder!r}")

@@ -10,7 +10,7 @@ import rec_synthetic as synthetic
 import torch
 from rec_helpers import TICKS, start_tick, write_dataset
 
-from services.policy.dabi import DabiDataset, normalization_stats, sequence_rows
+from services.policy.data.dabi import DabiDataset, normalization_stats, sequence_rows
 from services.recorder.dataset import Dataset, vectors
 from services.recorder.errors import DatasetError
 

@@ -117,7 +117,7 @@ def test_bi_act_has_no_language_path() -> None:
 
 
 def test_efficientnet_b0_needs_user_weights(tmp_path: Path) -> None:
-    from services.policy.training import backbone_weights
+    from services.policy.training.loop import backbone_weights
 
     with pytest.raises(BackboneWeightsError, match="no packaged weights"):
         backbone_weights(tiny_config(backbone="efficientnet-b0", pretrained=True))

@@ -1,4 +1,4 @@
-"""The weight average (EMA) of services/policy/averaging.py, alone and inside training."""
+"""The weight average (EMA) of services/policy/training/averaging.py, alone and inside training."""
 
 from __future__ import annotations
 
@@ -8,13 +8,13 @@ import pytest
 import torch
 from policy_helpers import fake_embeddings, tiny_config
 
-from services.policy.averaging import EMA_FOLDER, WeightAverage, warmup_decay
 from services.policy.checkpoint import load_checkpoint
+from services.policy.data.synthetic import SyntheticDabi
 from services.policy.errors import PolicyConfigError
 from services.policy.processing import compute_stats
-from services.policy.synthetic import SyntheticDabi
-from services.policy.train_config import TrainConfig
-from services.policy.training import train
+from services.policy.training.averaging import EMA_FOLDER, WeightAverage, warmup_decay
+from services.policy.training.config import TrainConfig
+from services.policy.training.loop import train
 
 
 class _Net(torch.nn.Module):

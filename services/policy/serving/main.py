@@ -13,8 +13,10 @@ from bivla import keys
 from bivla.bus import BusSettings, Presence, Service, open_session
 from bivla.lifecycle import shutdown_on_signals, skip_final_collection, unless_stopped
 from bivla.messages import Observation
-from services.policy.server import ChunkServer  # numpy only: torch loads with the checkpoint
-from services.policy.settings import PolicySettings
+from services.policy.serving.server import (
+    ChunkServer,  # numpy only: torch loads with the checkpoint
+)
+from services.policy.serving.settings import PolicySettings
 
 log = logging.getLogger("bivla.policy")
 

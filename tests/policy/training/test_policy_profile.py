@@ -6,12 +6,12 @@ import pytest
 import torch
 from policy_helpers import fake_embeddings, tiny_config
 
+from services.policy.data.synthetic import SyntheticDabi
 from services.policy.modeling.act import BiVLAModel
 from services.policy.processing import compute_stats
-from services.policy.profile import profile_steps, random_fetch
-from services.policy.synthetic import SyntheticDabi
-from services.policy.train_config import TrainConfig
-from services.policy.training import make_optimizer
+from services.policy.training.config import TrainConfig
+from services.policy.training.loop import make_optimizer
+from services.policy.training.profile import profile_steps, random_fetch
 
 
 @pytest.mark.parametrize("variant", ["bi-vla", "bi-act"])

@@ -19,8 +19,6 @@ from typing import Any
 import numpy as np
 import torch
 
-from services.policy.augmentation import drop_state, perturb_state, shift_images
-from services.policy.averaging import EMA_FOLDER, WeightAverage, start_average
 from services.policy.checkpoint import (
     Checkpoint,
     load_checkpoint,
@@ -30,14 +28,16 @@ from services.policy.checkpoint import (
     save_training_state,
 )
 from services.policy.configuration import PolicyConfig
-from services.policy.data import SampleDataset, StepSampler, as_list, collate
+from services.policy.data.samples import SampleDataset, StepSampler, as_list, collate
 from services.policy.errors import BackboneWeightsError, PolicyConfigError
-from services.policy.feature_cache import LowerFeatureCache
-from services.policy.interrupt import StepInterrupt
 from services.policy.modeling.act import BiVLAModel, act_loss
 from services.policy.modeling.backbone import packaged_lite0_weights
 from services.policy.processing import NormStats
-from services.policy.train_config import TrainConfig
+from services.policy.training.augmentation import drop_state, perturb_state, shift_images
+from services.policy.training.averaging import EMA_FOLDER, WeightAverage, start_average
+from services.policy.training.config import TrainConfig
+from services.policy.training.feature_cache import LowerFeatureCache
+from services.policy.training.interrupt import StepInterrupt
 
 log = logging.getLogger(__name__)
 LOG_FILE = "train_log.jsonl"
@@ -173,7 +173,7 @@ def _step(
 
 def feature_cache(model: BiVLAModel, train: TrainConfig) -> LowerFeatureCache | None:
     """The per-frame cache of the frozen lower trunk, when the model has one and the images are
-    not augmented (see :mod:`services.policy.feature_cache`)."""
+    not augmented (see :mod:`services.policy.training.feature_cache`)."""
     if model.config.frozen_blocks == 0 or train.feature_cache_mb == 0:
         return None
     if train.image_shift:
@@ -197,7 +197,7 @@ def _check_embeddings(config: PolicyConfig, embeddings: Mapping[str, np.ndarray]
 
 
 def _plot(out: Path, title: str) -> None:
-    from services.policy.plot import plot_loss
+    from services.policy.training.plot import plot_loss
 
     if (out / LOG_FILE).stat().st_size:
         plot_loss(out / LOG_FILE, out / "loss.png", title)

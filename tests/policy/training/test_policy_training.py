@@ -12,16 +12,16 @@ import pytest
 import torch
 from policy_helpers import fake_embeddings, tiny_config
 
-from services.policy.averaging import EMA_FOLDER
 from services.policy.checkpoint import load_checkpoint
 from services.policy.configuration import PolicyConfig
-from services.policy.data import StepSampler
+from services.policy.data.samples import StepSampler
+from services.policy.data.synthetic import SyntheticDabi
 from services.policy.errors import CheckpointError, PolicyConfigError
 from services.policy.modeling.act import PolicyBatch
 from services.policy.processing import compute_stats
-from services.policy.synthetic import SyntheticDabi
-from services.policy.train_config import TrainConfig
-from services.policy.training import KEPT_FOLDER, LOG_FILE, train
+from services.policy.training.averaging import EMA_FOLDER
+from services.policy.training.config import TrainConfig
+from services.policy.training.loop import KEPT_FOLDER, LOG_FILE, train
 from services.recorder.errors import DatasetError
 
 
@@ -259,7 +259,7 @@ def test_bad_data_and_checkpoints_raise_specific_errors(tmp_path: Path) -> None:
 
 
 def test_precision_auto_is_bf16_on_cuda_only_and_a_bf16_run_trains(tmp_path: Path) -> None:
-    from services.policy.training import autocast_dtype
+    from services.policy.training.loop import autocast_dtype
 
     cpu, cuda = torch.device("cpu"), torch.device("cuda")
     assert autocast_dtype("auto", cpu) is None and autocast_dtype("f32", cuda) is None

@@ -1,5 +1,5 @@
 """The names of the inference runtimes, importable without torch or OpenVINO (the CLIs and the
-settings list them before a model is loaded). What each one is: :mod:`services.policy.runtime`.
+settings list them before a model is loaded). What each one is: :mod:`.backends`.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 under ``training``) and its learning-rate schedule.
 
 Settings only: ``bivla train`` builds one from its flags before any data is read, so a bad flag
-fails at once, naming the field and the value. The loop that uses them is :mod:`.training`.
+fails at once, naming the field and the value. The loop that uses them is :mod:`.loop`.
 """
 
 from __future__ import annotations
@@ -10,8 +10,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from services.policy.augmentation import MAX_IMAGE_SHIFT, MAX_STATE_DROPOUT, MAX_STATE_NOISE
 from services.policy.errors import PolicyConfigError
+from services.policy.training.augmentation import (
+    MAX_IMAGE_SHIFT,
+    MAX_STATE_DROPOUT,
+    MAX_STATE_NOISE,
+)
 
 PRECISIONS = ("auto", "bf16", "f32")
 """Training's forward-pass precisions (:attr:`TrainConfig.precision`)."""
@@ -60,13 +64,13 @@ class TrainConfig:
             (docs/experiments/2026-12-17-training-augmentations.md).
         ema_decay: keep an exponential moving average of the weights with this decay and save
             it as the checkpoint ``out/ema`` beside the trained weights (0: off; 0.999 spans
-            about the last 1000 steps). See :mod:`services.policy.averaging`.
+            about the last 1000 steps). See :mod:`services.policy.training.averaging`.
         keep_every: also keep the weights (and their average) of every this many steps as a
             checkpoint of their own, ``out/steps/NNNNNN`` (and ``.../ema``), so checkpoints along
             one run can be evaluated and compared afterwards (0: off). Weights only: a run
             resumes from ``out``, not from these.
         feature_cache_mb: memory bound, MiB, of the per-frame cache of the backbone's frozen
-            lower trunk (model ``frozen_blocks`` > 0; see :mod:`services.policy.feature_cache`;
+            lower trunk (model ``frozen_blocks`` > 0; see :mod:`.feature_cache`;
             0: off). Not used with ``image_shift`` (the images change every step).
         precision: the forward pass's autocast: ``auto`` (bfloat16 on CUDA, float32 on the
             CPU), ``bf16`` or ``f32``. The loss and the optimizer are float32 always.

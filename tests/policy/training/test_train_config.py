@@ -7,7 +7,7 @@ import itertools
 import pytest
 
 from services.policy.errors import PolicyConfigError
-from services.policy.train_config import TrainConfig, default_lr_decay_steps
+from services.policy.training.config import TrainConfig, default_lr_decay_steps
 
 
 def test_lr_decay_is_a_half_cosine_over_the_last_steps() -> None:

@@ -14,7 +14,7 @@ from bivla.joints import STATE_DIM
 
 
 class SyntheticDabi:
-    """``size`` samples of the DABI contract (see :mod:`services.policy.data`).
+    """``size`` samples of the DABI contract (see :mod:`services.policy.data.samples`).
 
     Args:
         size: number of samples. chunk_size: k. image_size: (W, H).

@@ -8,7 +8,7 @@ from typing import Literal
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from services.policy.runtime_names import RuntimeName
+from services.policy.runtime.names import RuntimeName
 
 
 class PolicySettings(BaseSettings):

@@ -14,7 +14,18 @@ from policy_helpers import fake_embeddings, observation, tiny_config
 
 from services.policy.checkpoint import save_checkpoint
 from services.policy.errors import PolicyConfigError
-from services.policy.export import (
+from services.policy.inference import Policy
+from services.policy.modeling.act import BiVLAModel
+from services.policy.processing import NormStats
+from services.policy.runtime.backends import (
+    BF16_TOL,
+    EQUIVALENCE_TOL,
+    OpenVinoRuntime,
+    TorchRuntime,
+    compiled_batch,
+    open_runtime,
+)
+from services.policy.runtime.export import (
     MANIFEST,
     ExportError,
     ExportKey,
@@ -22,17 +33,6 @@ from services.policy.export import (
     check_manifest,
     config_digest,
     default_cache_root,
-)
-from services.policy.inference import Policy
-from services.policy.modeling.act import BiVLAModel
-from services.policy.processing import NormStats
-from services.policy.runtime import (
-    BF16_TOL,
-    EQUIVALENCE_TOL,
-    OpenVinoRuntime,
-    TorchRuntime,
-    compiled_batch,
-    open_runtime,
 )
 
 STATS = NormStats(np.zeros(15), np.ones(15), np.linspace(-1, 1, 15), np.full(15, 0.5))
@@ -93,7 +93,7 @@ def test_a_batch_gives_each_observation_its_own_chunk(tmp_path: Path, cache: Pat
 def test_odd_batches_run_padded_to_a_compiled_size_with_the_same_rows(
     tmp_path: Path, cache: Path
 ) -> None:
-    from services.policy.export import example_inputs
+    from services.policy.runtime.export import example_inputs
 
     assert [compiled_batch(n) for n in (1, 2, 3, 4, 5, 8, 9)] == [1, 2, 4, 4, 8, 8, 16]
     policy = Policy.load(_checkpoint(tmp_path / "ckpt"), runtime="openvino", cache_root=cache)
@@ -101,9 +101,9 @@ def test_odd_batches_run_padded_to_a_compiled_size_with_the_same_rows(
     four = policy.runtime.run(state, images, text)
     three = policy.runtime.run(state[:3], images[:3], text[:3])  # run as 4, the last row again
     assert three.shape[0] == 3 and np.array_equal(three, four[:3])
-    from services.policy import runtime
+    from services.policy.runtime import backends
 
-    assert {key[2] for key in runtime._COMPILED} <= {1, 2, 4, 8, 16}  # no model for 3 rows
+    assert {key[2] for key in backends._COMPILED} <= {1, 2, 4, 8, 16}  # no model for 3 rows
 
 
 def test_bi_act_exports_without_a_text_input(tmp_path: Path, cache: Path) -> None:
@@ -176,7 +176,7 @@ def test_auto_falls_back_to_torch_with_a_warning(
     def no_openvino():
         raise ExportError("the openvino runtime needs the 'openvino' package")
 
-    monkeypatch.setattr("services.policy.export.import_openvino", no_openvino)
+    monkeypatch.setattr("services.policy.runtime.export.import_openvino", no_openvino)
     folder = _checkpoint(tmp_path / "ckpt")
     with caplog.at_level(logging.WARNING):
         policy = Policy.load(folder, cache_root=cache)

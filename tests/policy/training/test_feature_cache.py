@@ -9,13 +9,13 @@ import pytest
 import torch
 from policy_helpers import fake_embeddings, tiny_config
 
+from services.policy.data.synthetic import SyntheticDabi
 from services.policy.errors import PolicyConfigError
-from services.policy.feature_cache import LowerFeatureCache, frame_key
 from services.policy.modeling.act import BiVLAModel, PolicyBatch
 from services.policy.processing import compute_stats
-from services.policy.synthetic import SyntheticDabi
-from services.policy.train_config import TrainConfig
-from services.policy.training import LOG_FILE, feature_cache, train
+from services.policy.training.config import TrainConfig
+from services.policy.training.feature_cache import LowerFeatureCache, frame_key
+from services.policy.training.loop import LOG_FILE, feature_cache, train
 
 
 def _batch(model: BiVLAModel, size: int = 3) -> PolicyBatch:

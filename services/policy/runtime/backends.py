@@ -3,11 +3,11 @@ path) or on OpenVINO (the CPU default).
 
 ``run(state (B, 15), images (B, N_cam, 3, H, W), text (B, D) | None) -> (B, k, 15)`` float32,
 normalised, z = 0. Choosing one (:func:`open_runtime`; names in
-:mod:`services.policy.runtime_names`):
+:mod:`services.policy.runtime.names`):
 
 * ``torch``: eager PyTorch on the checkpoint's device.
 * ``openvino``: the cached export of these weights (built on first use, see
-  :mod:`services.policy.export`), compiled for each batch size it meets (static shapes run
+  :mod:`services.policy.runtime.export`), compiled for each batch size it meets (static shapes run
   faster than dynamic ones), float32 throughout. On opening, it must give the torch model's
   chunk within :data:`EQUIVALENCE_TOL` on a fixed random input, or it is refused.
 * ``openvino-bf16``: the same export run in bfloat16 where the CPU computes it natively (AMX or
@@ -31,7 +31,8 @@ import numpy as np
 import torch
 
 from services.policy.errors import PolicyConfigError
-from services.policy.export import (
+from services.policy.modeling.act import BiVLAModel
+from services.policy.runtime.export import (
     GRAPH,
     ExportError,
     ExportKey,
@@ -43,8 +44,7 @@ from services.policy.export import (
     example_inputs,
     import_openvino,
 )
-from services.policy.modeling.act import BiVLAModel
-from services.policy.runtime_names import RUNTIMES
+from services.policy.runtime.names import RUNTIMES
 
 log = logging.getLogger(__name__)
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from services.policy.augmentation import drop_state, perturb_state, shift_images
 from services.policy.modeling.act import PolicyBatch
+from services.policy.training.augmentation import drop_state, perturb_state, shift_images
 
 
 def test_state_noise_perturbs_only_the_state_by_sigma() -> None:

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from bivla.cli.main import build_parser, main
-from services.policy.cli import train_config_from
+from services.policy.training.cli import train_config_from
 
 
 def test_train_parses_the_documented_options(tmp_path: Path) -> None:

@@ -26,11 +26,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from services.policy.augmentation import drop_state, perturb_state, shift_images
-from services.policy.data import collate
+from services.policy.data.samples import collate
 from services.policy.modeling.act import BiVLAModel, act_loss
 from services.policy.processing import NormStats
-from services.policy.train_config import TrainConfig
+from services.policy.training.augmentation import drop_state, perturb_state, shift_images
+from services.policy.training.config import TrainConfig
 
 NO_BACKWARD_HOOK = frozenset({"film"})
 PART_MODULES: Mapping[str, str] = {

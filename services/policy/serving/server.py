@@ -1,6 +1,6 @@
 """The policy server's logic: observation in, chunk out, bad observations refused.
 
-No zenoh here: :mod:`services.policy.main` declares the queryable and calls a
+No zenoh here: :mod:`services.policy.serving.main` declares the queryable and calls a
 :class:`ChunkServer`. The server is stateless (the observation carries the embedding), so any
 number of replicas can serve one robot.
 """
