@@ -6,9 +6,9 @@ from pathlib import Path
 
 from rec_synthetic import episode_stream
 
-from services.recorder.align import AlignedEpisode, align
-from services.recorder.dataset_writer import DatasetWriter
-from services.recorder.episode import EpisodeBuffer, EpisodeInfo
+from services.recorder.dataset.writer import DatasetWriter
+from services.recorder.episode.align import AlignedEpisode, align
+from services.recorder.episode.buffer import EpisodeBuffer, EpisodeInfo
 
 CONDITIONS = ("up", "down", "up")
 TICKS = 600

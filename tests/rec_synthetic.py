@@ -13,7 +13,7 @@ import numpy as np
 
 from bivla import keys
 from bivla.messages import Event, Frame, JointSample, Message
-from services.recorder.images import rgb_to_jpeg
+from services.recorder.episode.images import rgb_to_jpeg
 
 WIDTH, HEIGHT = 64, 48
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from bivla.joints import JOINT_NAMES
 from bivla.messages import Frame, FrameEncoding
-from services.recorder.video import encode_video
+from services.recorder.dataset.video import encode_video
 
 FPS: Final = 25
 """Video frame rate: the trial recorder keeps every 4th 100 Hz frame, so playback is real time."""

@@ -26,7 +26,8 @@ TWO_TARGET: Final = "two-target"
 TWO_SOURCE: Final = "two-source"
 THREE_BALL: Final = "three-ball"
 COLLECT_SEEDS: Final = {TWO_TARGET: 0, TWO_SOURCE: 0, "mix": 500}
-"""First collection seed of each dataset (slots add 1000 each: see services.recorder.collect)."""
+"""First collection seed of each dataset (slots add 1000 each: see
+services.recorder.collection.collect)."""
 EVAL_SEED: Final = 10_000
 """First evaluation seed: away from every demonstration's seed."""
 

@@ -158,7 +158,7 @@ class Reproduction:
                 self.collect(plan, bus)
 
     def collect(self, plan: DatasetPlan, bus: Any) -> None:
-        from services.recorder.collector import run_collection
+        from services.recorder.collection.collector import run_collection
         from services.recorder.errors import RecorderError
 
         name, params = f"collect/{plan.name}", self.collect_params(plan)

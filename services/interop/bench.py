@@ -1,8 +1,8 @@
 """``bivla bench mcap-export RAW.mcap``: a Foxglove MCAP written by the recorder or converted after.
 
 Reads the raw log once, then times, over all its messages: the recorder's write today (the
-msgpack bytes as received, :class:`~services.recorder.rawlog.EpisodeLog`), the same messages
-built and written as Foxglove protobuf (what the recorder would add per message if it wrote
+msgpack bytes as received, :class:`~services.recorder.recording.rawlog.EpisodeLog`), the same
+messages built and written as Foxglove protobuf (what the recorder would add per message if it wrote
 Foxglove directly), and ``bivla export mcap`` end to end (read, decode, convert, write). Prints
 sizes (bytes), times (s) and the episode's simulated duration (s).
 """
@@ -28,7 +28,7 @@ def measure(raw: Path, folder: Path) -> dict[str, Any]:
 
     from bivla.codec import decode
     from services.interop.foxglove_mcap import convert, foxglove_messages
-    from services.recorder.rawlog import EpisodeLog, read_log
+    from services.recorder.recording.rawlog import EpisodeLog, read_log
 
     logged, _ = read_log(raw)
     decoded = [(m, decode(m.payload)) for m in logged]

@@ -18,13 +18,13 @@ from bivla.codec import decode
 from bivla.errors import DecodeError
 from bivla.messages import Event, Frame, FrameEncoding, JointSample
 from services.interop.events import Severity, event_text, severity
-from services.recorder import layout
-from services.recorder.dataset import Dataset
-from services.recorder.episode import EpisodeBuffer, EpisodeInfo, JointRecord
+from services.recorder.dataset import layout
+from services.recorder.dataset.reader import Dataset
+from services.recorder.dataset.video import decode_video
+from services.recorder.episode.buffer import EpisodeBuffer, EpisodeInfo, JointRecord
+from services.recorder.episode.images import frame_to_rgb, rgb_to_jpeg
 from services.recorder.errors import DatasetError
-from services.recorder.images import frame_to_rgb, rgb_to_jpeg
-from services.recorder.rawlog import log_name, read_log
-from services.recorder.video import decode_video
+from services.recorder.recording.rawlog import log_name, read_log
 
 
 @dataclass(frozen=True)

@@ -47,7 +47,7 @@ from bivla.errors import DecodeError
 from bivla.joints import JOINT_NAMES
 from bivla.messages import Event, Frame, FrameEncoding, JointSample, Message
 from services.interop.events import Severity, event_text, severity
-from services.recorder.rawlog import read_log
+from services.recorder.recording.rawlog import read_log
 from services.recorder.storage import atomic_write
 
 ARM_TOPICS = ("leader", "follower")

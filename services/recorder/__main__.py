@@ -9,8 +9,8 @@ import sys
 from bivla.bus import BusSettings
 from bivla.cli.standalone import run_main
 from bivla.settings import load_settings
-from services.recorder.main import run
-from services.recorder.settings import RecorderSettings
+from services.recorder.recording.main import run
+from services.recorder.recording.settings import RecorderSettings
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

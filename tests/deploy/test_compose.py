@@ -16,7 +16,7 @@ from services.controller.robot.settings import RobotSettings
 from services.gateway.settings import GatewaySettings
 from services.language.settings import LanguageSettings
 from services.policy.serving.settings import PolicySettings
-from services.recorder.settings import RecorderSettings
+from services.recorder.recording.settings import RecorderSettings
 
 ROOT = Path(__file__).resolve().parents[2]
 COMPOSE = ROOT / "docker-compose.yml"

@@ -10,7 +10,7 @@ import pytest
 
 from bivla.messages import Frame, FrameEncoding
 from services.evaluation.media import render_joints, write_joint_plot, write_trial_video
-from services.recorder.video import probe_video
+from services.recorder.dataset.video import probe_video
 
 
 def frame(camera: str, seq: int, jpeg: bool) -> Frame:

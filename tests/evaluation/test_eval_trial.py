@@ -71,7 +71,7 @@ def test_executor_settings_reach_the_robot_and_bad_ones_are_named(tiny_bi_act: P
 def test_the_replayed_demonstration_succeeds_deterministically_on_video(tmp_path: Path) -> None:
     from services.controller.replay.demo import scripted_demonstration
     from services.controller.replay.policy import ReplayPolicy
-    from services.recorder.video import probe_video
+    from services.recorder.dataset.video import probe_video
 
     policy = ReplayPolicy(scripted_demonstration("two-target", "up", 0))
     runner = TrialRunner(policy, "two-target")

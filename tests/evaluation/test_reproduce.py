@@ -183,7 +183,7 @@ class Fakes:
 def fakes(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> Fakes:
     import services.evaluation.evaluate as evaluate_module
     import services.evaluation.training as training_module
-    import services.recorder.collector as collect_module
+    import services.recorder.collection.collector as collect_module
 
     monkeypatch.setenv("HF_HOME", str(tmp_path / "hf"))  # no SigLIP, no DistilBERT
     fakes = Fakes()

@@ -11,7 +11,7 @@ from rec_synthetic import episode_stream
 from bivla import keys
 from bivla.codec import encode
 from bivla.messages import Event, Heartbeat, Message
-from services.recorder import rawlog
+from services.recorder.recording import rawlog
 
 __all__ = ["raw_log", "write_dataset"]
 

@@ -23,7 +23,7 @@ from bivla.messages import Event, Frame, JointSample
 from services.interop.cli import default_target
 from services.interop.events import event_text
 from services.interop.foxglove_mcap import convert
-from services.recorder import rawlog
+from services.recorder.recording import rawlog
 
 SCHEMAS = {
     f"{keys.joints()}/leader": "foxglove.JointStates",

@@ -18,11 +18,11 @@ import torch
 from torch.utils.data import Dataset as TorchDataset
 
 from services.policy.processing import NormStats
-from services.recorder import layout
-from services.recorder.dataset import Dataset
+from services.recorder.dataset import layout
+from services.recorder.dataset.reader import Dataset
+from services.recorder.dataset.stats import Stats, vector_stats
+from services.recorder.dataset.video import decode_video
 from services.recorder.errors import DatasetError
-from services.recorder.stats import Stats, vector_stats
-from services.recorder.video import decode_video
 
 STRIDE = 10
 """1 kHz samples per 100 Hz step."""

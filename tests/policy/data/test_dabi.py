@@ -11,7 +11,7 @@ import torch
 from rec_helpers import TICKS, start_tick, write_dataset
 
 from services.policy.data.dabi import DabiDataset, normalization_stats, sequence_rows
-from services.recorder.dataset import Dataset, vectors
+from services.recorder.dataset.reader import Dataset, vectors
 from services.recorder.errors import DatasetError
 
 K = 8

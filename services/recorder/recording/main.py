@@ -11,8 +11,8 @@ from bivla.bus import BusSettings, Presence, Service, Subscription, open_session
 from bivla.bus.subscriber import Received
 from bivla.lifecycle import shutdown_on_signals
 from bivla.messages import Empty, EpisodeList, Message
-from services.recorder.recorder import Recorder
-from services.recorder.settings import RecorderSettings
+from services.recorder.recording.recorder import Recorder
+from services.recorder.recording.settings import RecorderSettings
 
 log = logging.getLogger("services.recorder")
 POLL_S = 0.05

@@ -14,9 +14,9 @@ from bivla.bus import RequestError, Service, open_session
 from bivla.codec import encode
 from bivla.messages import ControlReply, ControlRequest, RobotStatus
 from services.policy.data.dabi import DabiDataset
-from services.recorder.collector import run_collection
-from services.recorder.dataset import Dataset
-from services.recorder.validate import validate
+from services.recorder.collection.collector import run_collection
+from services.recorder.dataset.reader import Dataset
+from services.recorder.dataset.validate import validate
 
 pytestmark = pytest.mark.network
 

@@ -20,10 +20,11 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from services.recorder import layout, stats
-from services.recorder.align import AlignedEpisode
-from services.recorder.card import dataset_card
-from services.recorder.episode_files import data_table, write_episode_files
+from services.recorder.dataset import layout, stats
+from services.recorder.dataset.card import dataset_card
+from services.recorder.dataset.episode_files import data_table, write_episode_files
+from services.recorder.dataset.video import codec_name
+from services.recorder.episode.align import AlignedEpisode
 from services.recorder.errors import DatasetError, EpisodeError
 from services.recorder.storage import (
     TMP_SUFFIX,
@@ -32,7 +33,6 @@ from services.recorder.storage import (
     write_parquet,
     write_text,
 )
-from services.recorder.video import codec_name
 
 log = logging.getLogger(__name__)
 

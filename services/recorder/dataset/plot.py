@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 
 from bivla.joints import JOINT_NAMES
-from services.recorder import layout
-from services.recorder.dataset import Dataset, vectors
+from services.recorder.dataset import layout
+from services.recorder.dataset.reader import Dataset, vectors
 from services.recorder.errors import DatasetError
 from services.recorder.storage import atomic_write
 

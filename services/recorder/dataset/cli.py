@@ -8,12 +8,12 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from services.recorder import layout
+from services.recorder.dataset import layout
 
 
 def summary(root: Path) -> dict[str, Any]:
     """What ``bivla dataset info`` prints, as data."""
-    from services.recorder.dataset import Dataset
+    from services.recorder.dataset.reader import Dataset
 
     ds = Dataset(root)
     features = ds.info.get("features", {})
@@ -74,7 +74,7 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _validate(args: argparse.Namespace) -> int:
-    from services.recorder.validate import validate
+    from services.recorder.dataset.validate import validate
 
     report = validate(Path(args.dir))
     if args.json:
@@ -92,7 +92,7 @@ def _validate(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from services.recorder.plot import plot_dataset
+    from services.recorder.dataset.plot import plot_dataset
 
     print(f"wrote {plot_dataset(Path(args.dir), Path(args.out))}")
     return 0

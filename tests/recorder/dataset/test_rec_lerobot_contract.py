@@ -27,10 +27,10 @@ import pytest
 from huggingface_hub import DatasetCard
 from rec_helpers import aligned, write_dataset
 
-from services.recorder import layout
-from services.recorder.dataset import Dataset, vectors
-from services.recorder.dataset_writer import DatasetWriter
-from services.recorder.validate import validate
+from services.recorder.dataset import layout
+from services.recorder.dataset.reader import Dataset, vectors
+from services.recorder.dataset.validate import validate
+from services.recorder.dataset.writer import DatasetWriter
 
 QUANTILE_KEYS = ("q01", "q10", "q50", "q90", "q99")
 STAT_KEYS = {"min", "max", "mean", "std", "count", *QUANTILE_KEYS}

@@ -3,7 +3,7 @@ robot through reset -> scripted-operator teleop episode -> outcome, keeping only
 
 The robot is reached through :class:`RobotClient` (the Zenoh adapter implements it over
 ``bivla/{robot}/control/*`` and ``bivla/{robot}/events``; tests use a fake). The demos
-themselves are written by a :class:`~services.recorder.recorder.Recorder` with
+themselves are written by a :class:`~services.recorder.recording.recorder.Recorder` with
 ``only_success=True`` into the collector's own ``--out`` folder, so that dataset holds exactly
 the kept demonstrations, while the recorder service's dataset keeps every episode.
 

@@ -1,6 +1,6 @@
 """``bivla collect``: drive the robot through scripted-operator demonstrations and keep the
 successful ones in a dataset of their own (``--out``; raw logs in ``--out/raw``). Flags ->
-:func:`services.recorder.collector.run_collection`."""
+:func:`services.recorder.collection.collector.run_collection`."""
 
 from __future__ import annotations
 
@@ -15,7 +15,9 @@ from services.simulator import gl
 
 def _run(args: argparse.Namespace) -> int:
     gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
-    from services.recorder.collector import run_collection  # zenoh and the recorder: not for --help
+    from services.recorder.collection.collector import (
+        run_collection,  # zenoh and the recorder: not for --help
+    )
 
     tasks = [t.strip() for t in ",".join(args.task).split(",") if t.strip()]
     report = run_collection(

@@ -15,12 +15,12 @@ import rec_synthetic as synthetic
 from rec_helpers import CONDITIONS, TICKS, aligned, start_tick, write_dataset
 
 from bivla.joints import STATE_NAMES
-from services.recorder import layout
-from services.recorder.dataset import Dataset, vectors
-from services.recorder.dataset_writer import DatasetWriter
+from services.recorder.dataset import layout
+from services.recorder.dataset.reader import Dataset, vectors
+from services.recorder.dataset.validate import validate
+from services.recorder.dataset.video import decode_video
+from services.recorder.dataset.writer import DatasetWriter
 from services.recorder.errors import EpisodeError, StorageError
-from services.recorder.validate import validate
-from services.recorder.video import decode_video
 
 
 @pytest.fixture(scope="module")
@@ -136,7 +136,7 @@ def test_the_validator_rejects_broken_variants(copy: Path, breakage, message: st
 
 
 def test_a_video_with_a_missing_frame_is_a_count_mismatch(copy: Path, written: Path) -> None:
-    from services.recorder.video import encode_video
+    from services.recorder.dataset.video import encode_video
 
     path = copy / "videos/observation.images.overhead/chunk-000/file-000.mp4"
     frames = decode_video(path)
@@ -189,7 +189,7 @@ def test_disk_full_leaves_the_dataset_unchanged(copy: Path, monkeypatch) -> None
 def test_info_names_the_codec_the_videos_were_written_with(tmp_path: Path) -> None:
     from rec_helpers import aligned
 
-    from services.recorder.video import probe_video
+    from services.recorder.dataset.video import probe_video
 
     writer = DatasetWriter(tmp_path / "ds", codec="mpeg4")
     writer.append(aligned(0, CONDITIONS[0], TICKS))

@@ -1,6 +1,6 @@
 """Collecting demonstrations over the network: a recorder of its own and a link to the robot on
-one Zenoh session, driving :func:`services.recorder.collect.collect`; the successful episodes go
-to a dataset of their own (``out``; raw logs in ``out/raw``). ``bivla collect`` and
+one Zenoh session, driving :func:`services.recorder.collection.collect.collect`; the successful
+episodes go to a dataset of their own (``out``; raw logs in ``out/raw``). ``bivla collect`` and
 ``bivla reproduce`` call :func:`run_collection`."""
 
 from __future__ import annotations
@@ -11,9 +11,15 @@ from pathlib import Path
 
 from bivla import keys
 from bivla.bus import BusSettings, Received, Subscription, open_session
-from services.recorder.collect import CollectError, CollectionReport, Trial, collect, plan
-from services.recorder.recorder import Recorder
-from services.recorder.settings import RecorderSettings
+from services.recorder.collection.collect import (
+    CollectError,
+    CollectionReport,
+    Trial,
+    collect,
+    plan,
+)
+from services.recorder.recording.recorder import Recorder
+from services.recorder.recording.settings import RecorderSettings
 
 WRITE_TIMEOUT_S = 300.0
 
@@ -75,7 +81,7 @@ def run_collection(
         bar.update(len(report.kept) - bar.n)
         bar.set_postfix(discarded=len(report.discarded), last=trial.outcome or "none")
 
-    from services.recorder.robot_link import RobotLink
+    from services.recorder.collection.robot_link import RobotLink
 
     try:
         with (

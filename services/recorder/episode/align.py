@@ -14,9 +14,9 @@ import numpy as np
 
 from bivla.keys import CAMERAS
 from bivla.messages import Frame
-from services.recorder.episode import EpisodeInfo, JointRecord
+from services.recorder.episode.buffer import EpisodeInfo, JointRecord
+from services.recorder.episode.images import frame_to_rgb
 from services.recorder.errors import EpisodeError
-from services.recorder.images import frame_to_rgb
 
 TIME_TOLERANCE = 5e-7
 """Two times closer than this (s) are the same instant."""

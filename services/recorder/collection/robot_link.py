@@ -1,11 +1,12 @@
 """The robot as the collector sees it: :class:`bivla.robot_client.RobotClient` with the
-collector's error type and its :class:`~services.recorder.collect.RobotClient` protocol."""
+collector's error type and its :class:`~services.recorder.collection.collect.RobotClient`
+protocol."""
 
 from __future__ import annotations
 
 from bivla.messages import ControlAction, ControlRequest, RobotStatus
 from bivla.robot_client import RobotClient, RobotRefused
-from services.recorder.collect import CollectError
+from services.recorder.collection.collect import CollectError
 
 
 class RobotLink(RobotClient):

@@ -19,11 +19,11 @@ from bivla.bus import open_session, request
 from bivla.codec import decode, encode
 from bivla.errors import BivlaError
 from bivla.messages import Empty, EpisodeList, Frame, RecorderStatus
-from services.recorder import rawlog
-from services.recorder.dataset import Dataset, vectors
-from services.recorder.images import frame_to_rgb
-from services.recorder.validate import validate
-from services.recorder.video import decode_video
+from services.recorder.dataset.reader import Dataset, vectors
+from services.recorder.dataset.validate import validate
+from services.recorder.dataset.video import decode_video
+from services.recorder.episode.images import frame_to_rgb
+from services.recorder.recording import rawlog
 
 pytestmark = pytest.mark.network
 

@@ -8,7 +8,7 @@ from rec_synthetic import episode_stream
 
 from bivla import keys
 from bivla.codec import decode, encode
-from services.recorder import rawlog
+from services.recorder.recording import rawlog
 
 
 def _write(folder: Path, episode_id: str, ticks: int = 300) -> tuple[rawlog.EpisodeLog, list]:

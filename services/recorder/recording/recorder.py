@@ -12,13 +12,13 @@ from pathlib import Path
 
 from bivla.codec import encode
 from bivla.messages import Event, EventKind, Frame, JointSample, Message, RecorderStatus
-from services.recorder import rawlog
-from services.recorder.background import BackgroundWriter
-from services.recorder.dataset_writer import DatasetWriter
-from services.recorder.episode import EpisodeBuffer, EpisodeInfo
+from services.recorder.dataset.writer import DatasetWriter
+from services.recorder.episode.buffer import EpisodeBuffer, EpisodeInfo
 from services.recorder.errors import StorageError
-from services.recorder.recovery import recover
-from services.recorder.settings import RecorderSettings
+from services.recorder.recording import rawlog
+from services.recorder.recording.background import BackgroundWriter
+from services.recorder.recording.recovery import recover
+from services.recorder.recording.settings import RecorderSettings
 
 log = logging.getLogger(__name__)
 
@@ -38,7 +38,7 @@ class Recorder:
     """Records every episode of one robot (thread-safe).
 
     Layout under ``settings.root``: ``raw/<episode>.mcap`` (raw logs) and ``dataset/``
-    (LeRobotDataset v3.0). Opening runs :func:`~services.recorder.recovery.recover`.
+    (LeRobotDataset v3.0). Opening runs :func:`~services.recorder.recording.recovery.recover`.
 
     Raises (constructor):
         StorageError: the root is not writable.

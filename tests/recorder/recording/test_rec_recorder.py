@@ -11,12 +11,12 @@ import pytest
 from rec_synthetic import episode_stream, joint
 
 from bivla.codec import encode
-from services.recorder import rawlog, recovery
-from services.recorder.dataset import Dataset
+from services.recorder.dataset.reader import Dataset
+from services.recorder.dataset.validate import validate
 from services.recorder.errors import StorageError
-from services.recorder.recorder import Recorder
-from services.recorder.settings import RecorderSettings
-from services.recorder.validate import validate
+from services.recorder.recording import rawlog, recovery
+from services.recorder.recording.recorder import Recorder
+from services.recorder.recording.settings import RecorderSettings
 
 
 class Clock:

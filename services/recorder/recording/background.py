@@ -8,9 +8,9 @@ import queue
 import threading
 
 from bivla.errors import BivlaError
-from services.recorder.align import align
-from services.recorder.dataset_writer import DatasetWriter
-from services.recorder.episode import EpisodeBuffer
+from services.recorder.dataset.writer import DatasetWriter
+from services.recorder.episode.align import align
+from services.recorder.episode.buffer import EpisodeBuffer
 
 log = logging.getLogger(__name__)
 

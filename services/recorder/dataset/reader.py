@@ -1,4 +1,4 @@
-"""Read a LeRobotDataset v3.0 folder written by :mod:`services.recorder.dataset_writer`."""
+"""Read a LeRobotDataset v3.0 folder written by :mod:`services.recorder.dataset.writer`."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from bivla.joints import STATE_DIM
-from services.recorder import layout
-from services.recorder.episode import JointRecord
+from services.recorder.dataset import layout
+from services.recorder.episode.buffer import JointRecord
 from services.recorder.errors import DatasetError
 
 

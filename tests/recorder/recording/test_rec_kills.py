@@ -21,9 +21,9 @@ from bivla.bus import open_session, request
 from bivla.codec import encode
 from bivla.errors import BivlaError
 from bivla.messages import Empty, EpisodeList, RecorderStatus
-from services.recorder import rawlog, recovery
+from services.recorder.dataset.validate import validate
+from services.recorder.recording import rawlog, recovery
 from services.recorder.storage import TMP_SUFFIX
-from services.recorder.validate import validate
 
 pytestmark = [pytest.mark.network, pytest.mark.slow]
 KILLS = 20

@@ -20,8 +20,8 @@ from pathlib import Path
 from bivla.codec import decode
 from bivla.errors import DecodeError
 from bivla.messages import Event, Frame, JointSample
-from services.recorder import rawlog
-from services.recorder.episode import EpisodeBuffer, EpisodeInfo
+from services.recorder.episode.buffer import EpisodeBuffer, EpisodeInfo
+from services.recorder.recording import rawlog
 from services.recorder.storage import fsync_dir, storage_errors
 
 log = logging.getLogger(__name__)

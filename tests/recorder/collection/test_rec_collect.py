@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import pytest
 
-from services.recorder.collect import CollectError, CollectionIncomplete, Slot, collect, plan
+from services.recorder.collection.collect import (
+    CollectError,
+    CollectionIncomplete,
+    Slot,
+    collect,
+    plan,
+)
 
 
 class FakeRobot:

@@ -8,7 +8,7 @@ import rec_synthetic as synthetic
 from rec_helpers import buffer, start_tick
 
 from bivla.keys import CAMERAS
-from services.recorder.align import align
+from services.recorder.episode.align import align
 from services.recorder.errors import EpisodeError
 
 

@@ -13,11 +13,11 @@ from typing import Any
 import numpy as np
 
 from bivla.joints import STATE_DIM, STATE_NAMES
-from services.recorder import layout
-from services.recorder.dataset import Dataset, vectors
+from services.recorder.dataset import layout
+from services.recorder.dataset.reader import Dataset, vectors
+from services.recorder.dataset.stats import STAT_NAMES
+from services.recorder.dataset.video import probe_video
 from services.recorder.errors import DatasetError
-from services.recorder.stats import STAT_NAMES
-from services.recorder.video import probe_video
 
 EPISODE_COLUMNS = (
     "episode_index",

@@ -8,10 +8,10 @@ import numpy as np
 import pyarrow as pa
 
 from bivla.joints import STATE_DIM
-from services.recorder import layout
-from services.recorder.align import AlignedEpisode
+from services.recorder.dataset import layout
+from services.recorder.dataset.video import encode_video
+from services.recorder.episode.align import AlignedEpisode
 from services.recorder.storage import atomic_write, write_parquet
-from services.recorder.video import encode_video
 
 
 def _vectors(values: np.ndarray, dtype: pa.DataType) -> pa.Array:
