@@ -45,8 +45,8 @@ def measure_mode(
     import numpy as np
 
     from services.evaluation.evaluate import EvalConfig, plan_trials
-    from services.evaluation.pool import run_trials
-    from services.evaluation.worker import Job
+    from services.evaluation.trials.pool import run_trials
+    from services.evaluation.trials.worker import Job
 
     per_condition = max(1, trials // 2)
     # only plan_trials reads this config: with no videos, nothing is written under ``out``

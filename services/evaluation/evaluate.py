@@ -17,16 +17,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from services.evaluation.pool import PoolResult, run_trials
 from services.evaluation.report import ReportInputs, build_report, report_markdown
-from services.evaluation.trial import (
+from services.evaluation.trials.pool import PoolResult, run_trials
+from services.evaluation.trials.trial import (
     EvaluationError,
     TrialResult,
     TrialSpec,
     executor_report,
     robot_settings,
 )
-from services.evaluation.worker import Job, describe
+from services.evaluation.trials.worker import Job, describe
 
 MAX_BATCH = 64
 """Most trials one worker runs side by side (each has a simulator and renderer)."""

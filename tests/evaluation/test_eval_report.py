@@ -17,7 +17,7 @@ from services.evaluation.report import (
     check_report,
     report_markdown,
 )
-from services.evaluation.trial import TrialResult
+from services.evaluation.trials.trial import TrialResult
 
 UP, DOWN = "put ball upward", "put ball downward"
 INSTRUCTIONS = {"up": UP, "down": DOWN}

@@ -9,7 +9,7 @@ import pytest
 
 from bivla.messages import Event, EventKind, Outcome
 from services.evaluation.tally import Rate, tally, tally_by_condition, wilson
-from services.evaluation.trial import TrialResult, episode_summary
+from services.evaluation.trials.trial import TrialResult, episode_summary
 from services.simulator.judge import Judge, SimState
 from services.simulator.layout import BALL_RADIUS
 

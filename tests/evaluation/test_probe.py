@@ -18,7 +18,7 @@ from services.evaluation.probe import (
     gap_summary,
     probe_report,
 )
-from services.evaluation.trial import EvaluationError, embed
+from services.evaluation.trials.trial import EvaluationError, embed
 
 UP, DOWN = "put ball upward", "put ball downward"
 

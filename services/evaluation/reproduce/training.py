@@ -8,8 +8,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from services.evaluation.plan import ModelPlan, Settings
-from services.evaluation.trial import embed
+from services.evaluation.reproduce.plan import ModelPlan, Settings
+from services.evaluation.trials.trial import embed
 
 OFFSETS = 10
 """DABI offsets (all ten: 10x augmentation, as the paper)."""

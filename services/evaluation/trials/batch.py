@@ -1,6 +1,6 @@
 """Several trials side by side in one process, their chunk queries answered in one batch.
 
-Each of ``slots`` threads owns a :class:`~services.evaluation.trial.TrialRunner` (its own robot,
+Each of ``slots`` threads owns a :class:`~.trial.TrialRunner` (its own robot,
 simulator and renderer) and runs its share of the trials, dealt round robin, so which slot runs
 which trial depends only on the trial list. The slots take turns: one runs its simulation until
 it asks for a chunk, then hands the turn to the next; when every running slot has asked, one
@@ -19,7 +19,7 @@ from typing import Any
 
 from bivla.errors import BivlaError
 from bivla.messages import ActionChunk, Observation
-from services.evaluation.trial import (
+from services.evaluation.trials.trial import (
     EvaluationError,
     TrialResult,
     TrialRunner,

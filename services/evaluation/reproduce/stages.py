@@ -3,7 +3,7 @@
 1. **collect**: scripted-operator demonstrations through a robot service (``bivla collect``'s
    machinery; a private router and a ``lockstep`` robot are started for it, logs in
    ``OUT/logs/services.log``) into ``OUT/datasets/<name>``.
-2. **train**: every configuration of :mod:`services.evaluation.plan` on DABI samples of its
+2. **train**: every configuration of :mod:`.plan` on DABI samples of its
    datasets into ``OUT/checkpoints/<name>`` (the training API of ``bivla train``; resumes an
    interrupted run from its last checkpoint). Configurations whose encoder weights are missing
    are recorded as skipped, with the reason.
@@ -12,7 +12,7 @@
 4. **results**: ``docs/results.md`` (or ``--results``): our tables beside the paper's.
 
 Every stage is recorded in ``OUT/manifest.json``; a rerun reuses finished stages whose inputs
-did not change (see :mod:`services.evaluation.manifest`).
+did not change (see :mod:`services.evaluation.reproduce.manifest`).
 """
 
 from __future__ import annotations
@@ -27,11 +27,17 @@ from pathlib import Path
 from typing import Any
 
 from bivla.errors import BivlaError
-from services.evaluation.manifest import Manifest
-from services.evaluation.plan import EVAL_SEED, TWO_TARGET, DatasetPlan, ModelPlan, Settings
-from services.evaluation.plan import datasets as dataset_plans
-from services.evaluation.plan import models as model_plans
-from services.evaluation.results import write_results
+from services.evaluation.reproduce.manifest import Manifest
+from services.evaluation.reproduce.plan import (
+    EVAL_SEED,
+    TWO_TARGET,
+    DatasetPlan,
+    ModelPlan,
+    Settings,
+)
+from services.evaluation.reproduce.plan import datasets as dataset_plans
+from services.evaluation.reproduce.plan import models as model_plans
+from services.evaluation.reproduce.results import write_results
 
 ROBOT = "omx0"
 COLLECT_TIMEOUT_S = 300.0
@@ -202,7 +208,7 @@ class Reproduction:
         }
 
     def train(self, model: ModelPlan) -> None:
-        from services.evaluation.training import train_model
+        from services.evaluation.reproduce.training import train_model
 
         name, params = f"train/{model.name}", self.train_params(model)
         missing = weights_missing(model.encoder)

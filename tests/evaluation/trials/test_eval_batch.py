@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from bivla.messages import ActionChunk, Frame, FrameEncoding, Observation
-from services.evaluation.batch import BatchedPolicy, SlotsStopped, run_side_by_side
-from services.evaluation.trial import TrialRunner, TrialSpec
+from services.evaluation.trials.batch import BatchedPolicy, SlotsStopped, run_side_by_side
+from services.evaluation.trials.trial import TrialRunner, TrialSpec
 from services.policy.errors import ObservationError
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 FRAME = Frame(time=0.0, seq=0, camera="overhead", encoding=FrameEncoding.RAW, width=2,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from services.evaluation.evaluate import EvalConfig, plan_trials
-from services.evaluation.trial import (
+from services.evaluation.trials.trial import (
     EvaluationError,
     TrialRecorder,
     TrialRunner,

@@ -1,4 +1,4 @@
-"""An evaluation worker process: ``python -m services.evaluation.worker`` (one simulator and
+"""An evaluation worker process: ``python -m services.evaluation.trials.worker`` (one simulator and
 one policy of its own, one torch thread).
 
 It reads a :class:`Job` as one JSON document on stdin, runs its trials in order and writes one
@@ -19,7 +19,7 @@ from types import FrameType
 from typing import Any
 
 from bivla.errors import BivlaError
-from services.evaluation.trial import TrialResult, TrialRunner, TrialSpec
+from services.evaluation.trials.trial import TrialResult, TrialRunner, TrialSpec
 from services.simulator import gl
 
 log = logging.getLogger("bivla.eval.worker")
@@ -34,7 +34,7 @@ class Job:
         threads: CPU threads of the runtime. worker: this worker's number (for messages).
         runtime: inference runtime (``auto``, ``openvino``, ``torch``). batch: trials run
             side by side, their chunk queries answered in one forward pass
-            (:mod:`services.evaluation.batch`; 1: one trial at a time).
+            (:mod:`services.evaluation.trials.batch`; 1: one trial at a time).
         executor: chunk-executor settings given to the robot (``requery_s``, ``ensemble``,
             ``ensemble_m``, ...: :class:`~services.controller.robot.settings.RobotSettings`
             field names); the rest come from ``BIVLA_ROBOT_*`` or the defaults.
@@ -107,7 +107,7 @@ def run_job(job: Job, emit: Callable[[TrialResult], None]) -> None:
 
 def run_batched(job: Job, emit: Callable[[TrialResult], None]) -> None:
     """``job``'s trials ``job.batch`` at a time side by side, one policy for all of them."""
-    from services.evaluation.batch import run_side_by_side
+    from services.evaluation.trials.batch import run_side_by_side
     from services.policy.inference import Policy
 
     policy = Policy.load(job.policy, job.device, job.threads, job.runtime)

@@ -1,6 +1,6 @@
 """Runs evaluation trials in worker processes (or in this process) and collects their results.
 
-``workers >= 1`` starts that many ``python -m services.evaluation.worker`` subprocesses, each
+``workers >= 1`` starts that many ``python -m services.evaluation.trials.worker`` subprocesses, each
 with its own simulator and policy; trials are dealt round robin; results come back as JSON lines
 on their stdout. A worker that fails is reported with the tail of its stderr and the trials it
 finished are kept. Ctrl-C (``KeyboardInterrupt``) stops every worker (SIGINT, then SIGKILL after
@@ -25,14 +25,14 @@ from pathlib import Path
 from typing import Final
 
 from bivla.errors import BivlaError
-from services.evaluation.trial import TrialResult, TrialSpec, deal
-from services.evaluation.worker import Job, run_job
+from services.evaluation.trials.trial import TrialResult, TrialSpec, deal
+from services.evaluation.trials.worker import Job, run_job
 
 GRACE_S: Final = 5.0
 """Seconds a worker gets to exit after SIGINT before it is killed."""
 TAIL_LINES: Final = 30
 _PR_SET_PDEATHSIG: Final = 1
-ROOT: Final = Path(__file__).resolve().parents[2]
+ROOT: Final = Path(__file__).resolve().parents[3]
 
 
 @dataclass
@@ -115,7 +115,7 @@ class _Worker:
             [
                 sys.executable,
                 "-m",
-                "services.evaluation.worker",
+                "services.evaluation.trials.worker",
                 "--worker",
                 str(number),
                 "--policy",

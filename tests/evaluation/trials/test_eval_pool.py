@@ -12,10 +12,10 @@ from pathlib import Path
 
 import pytest
 
-from services.evaluation.pool import deal, run_trials
 from services.evaluation.report import check_report
-from services.evaluation.trial import TrialSpec
-from services.evaluation.worker import Job
+from services.evaluation.trials.pool import deal, run_trials
+from services.evaluation.trials.trial import TrialSpec
+from services.evaluation.trials.worker import Job
 
 pytestmark = pytest.mark.slow  # every worker imports torch and mujoco: seconds each
 
@@ -86,7 +86,7 @@ def _workers_of(checkpoint: Path) -> list[int]:
             cmdline = (entry / "cmdline").read_bytes().split(b"\0")
         except OSError:
             continue
-        if b"services.evaluation.worker" in cmdline and str(checkpoint).encode() in cmdline:
+        if b"services.evaluation.trials.worker" in cmdline and str(checkpoint).encode() in cmdline:
             pids.append(int(entry.name))
     return pids
 

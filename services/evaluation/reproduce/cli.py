@@ -13,7 +13,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from services.evaluation.plan import Settings, quick_settings
+from services.evaluation.reproduce.plan import Settings, quick_settings
 from services.simulator import gl
 
 
@@ -69,7 +69,7 @@ def settings_from(args: argparse.Namespace) -> Settings:
 def run(args: argparse.Namespace) -> int:
     gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     from services.evaluation.eval_cli import interruptible
-    from services.evaluation.reproduce import Options, Reproduction
+    from services.evaluation.reproduce.stages import Options, Reproduction
 
     interruptible()
     settings = settings_from(args)

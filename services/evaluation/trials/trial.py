@@ -245,7 +245,7 @@ def embed(encoder: str, text: str) -> np.ndarray:
         services.language.errors.MissingWeightsError / UnknownEncoderError: no such encoder
             or no weights for it on this machine.
     """
-    with _ENCODERS_LOCK:  # trial slots share them (services.evaluation.batch)
+    with _ENCODERS_LOCK:  # trial slots share them (services.evaluation.trials.batch)
         if encoder not in _ENCODERS:
             from services.language.encoders import create_encoder
 

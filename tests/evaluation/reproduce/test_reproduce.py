@@ -16,14 +16,14 @@ from pathlib import Path
 import pytest
 
 from bivla.errors import ConfigError
-from services.evaluation import reproduce as reproduce_module
-from services.evaluation.manifest import Manifest, ManifestError
-from services.evaluation.plan import EVAL_SEED, Settings, datasets, models, quick_settings
 from services.evaluation.report import ReportInputs, build_report
-from services.evaluation.reproduce import Options, Reproduction, weights_missing
-from services.evaluation.reproduce_cli import register, settings_from
-from services.evaluation.training import train_command
-from services.evaluation.trial import TrialResult
+from services.evaluation.reproduce import stages as reproduce_module
+from services.evaluation.reproduce.cli import register, settings_from
+from services.evaluation.reproduce.manifest import Manifest, ManifestError
+from services.evaluation.reproduce.plan import EVAL_SEED, Settings, datasets, models, quick_settings
+from services.evaluation.reproduce.stages import Options, Reproduction, weights_missing
+from services.evaluation.reproduce.training import train_command
+from services.evaluation.trials.trial import TrialResult
 
 
 def fake_siglip_cache(hf_home: Path) -> None:
@@ -182,7 +182,7 @@ class Fakes:
 @pytest.fixture()
 def fakes(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> Fakes:
     import services.evaluation.evaluate as evaluate_module
-    import services.evaluation.training as training_module
+    import services.evaluation.reproduce.training as training_module
     import services.recorder.collection.collector as collect_module
 
     monkeypatch.setenv("HF_HOME", str(tmp_path / "hf"))  # no SigLIP, no DistilBERT
