@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 from bivla.messages import Frame, FrameEncoding, Observation
 from services.controller.robot.executor import ChunkExecutor
 
-SHIPPED = Path(__file__).resolve().parents[2] / "checkpoints" / "bi-vla-default"
+SHIPPED = Path(__file__).resolve().parents[3] / "checkpoints" / "bi-vla-default"
 
 
 @pytest.fixture()
