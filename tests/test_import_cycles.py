@@ -154,11 +154,26 @@ def _package_graph(graph: dict[str, set[str]], depth: int) -> dict[str, set[str]
     return packages
 
 
-def test_no_cycle_between_the_controllers_subpackages() -> None:
-    """``services.controller``'s subpackages are layers: none imports one that imports it back."""
-    graph = {
-        name: {t for t in targets if t.startswith("services.controller.")}
-        for name, targets in import_graph().items()
-        if name.startswith("services.controller.")
-    }
-    assert find_cycles(_package_graph(graph, 3)) == []
+def _split_services() -> list[str]:
+    """The services with subpackages (``services.controller``, ``services.policy``, ...)."""
+    return sorted(
+        {f"services.{p.parent.parent.name}" for p in ROOT.glob("services/*/*/__init__.py")}
+    )
+
+
+def test_no_cycle_between_a_services_subpackages() -> None:
+    """A service's subpackages and top-level modules are layers: none imports one that imports it
+    back (checked for every service with subpackages)."""
+    graph = import_graph()
+    services = _split_services()
+    assert {"services.controller", "services.policy", "services.recorder"} <= set(services)
+    found = {}
+    for service in services:
+        inside = {
+            name: {t for t in targets if t.startswith(f"{service}.")}
+            for name, targets in graph.items()
+            if name.startswith(f"{service}.")
+        }
+        if cycles := find_cycles(_package_graph(inside, 3)):
+            found[service] = cycles
+    assert found == {}, f"cycles between subpackages: {found}"

@@ -245,7 +245,7 @@ def report_block(report: Mapping[str, Any], method: str) -> TableBlock:
 
 def report_markdown(report: Mapping[str, Any], method: str | None = None) -> str:
     """The report as a paper-style table, with a line saying what was run."""
-    from services.evaluation.reproduce.paper import CONDITION_COLUMN, TITLES
+    from services.evaluation.paper import CONDITION_COLUMN, TITLES
 
     task = report["task"]
     label = method or str(report["policy"].get("model_id") or report["policy"]["path"])

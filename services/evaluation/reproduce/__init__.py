@@ -1,2 +1,2 @@
-"""``bivla reproduce``: the paper's numbers and training plan as data, the manifest, training one
+"""``bivla reproduce``: the paper's training plan as data, the manifest, training one
 configuration, the results page and the resumable stages."""

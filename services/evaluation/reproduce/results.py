@@ -1,7 +1,7 @@
 """The results page of a reproduction (``docs/results.md``): our tables beside the paper's.
 
 Every cell reads ``ours (paper)``: success rates in %, ours from this run's ``eval.json``
-reports, the paper's from :mod:`.paper` (``–`` where the paper has no such
+reports, the paper's from :mod:`services.evaluation.paper` (``–`` where the paper has no such
 row). Configurations that did not run say ``skipped``; the page says why, which commands made
 every number, and where the videos and joint plots are.
 """
@@ -15,15 +15,15 @@ import time
 from pathlib import Path
 from typing import Any, Protocol
 
-from services.evaluation.report import TableBlock, ci_cell, paper_table
-from services.evaluation.reproduce.manifest import Manifest
-from services.evaluation.reproduce.paper import (
+from services.evaluation.paper import (
     CONDITION_COLUMN,
     PAPER_TRIALS,
     TITLES,
     paper_overall,
     paper_phases,
 )
+from services.evaluation.report import TableBlock, ci_cell, paper_table
+from services.evaluation.reproduce.manifest import Manifest
 from services.evaluation.reproduce.plan import DatasetPlan, ModelPlan, Settings
 from services.evaluation.tally import COLUMNS
 
