@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from services.arms.emulator import DynamixelEmulator
+from services.arms.emulator.bus import DynamixelEmulator
 from services.arms.settings import ArmsSettings
 
 Buses = tuple[DynamixelEmulator, DynamixelEmulator]

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from arms_helpers import Buses, settings_for
 
-from services.arms.emulator import emulated_calibration, emulated_pair
+from services.arms.emulator.bus import emulated_calibration, emulated_pair
 from services.arms.settings import ArmsSettings
 
 

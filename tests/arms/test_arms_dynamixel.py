@@ -13,7 +13,7 @@ from arms_helpers import Buses, settings_for
 from services.arms import table
 from services.arms.calibration import ArmCalibration, Calibration
 from services.arms.dynamixel import DynamixelPair, open_pair
-from services.arms.emulator import emulated_calibration, emulated_pair
+from services.arms.emulator.bus import emulated_calibration, emulated_pair
 from services.arms.errors import BusFault, LimitFault, MotorFault, PortUnavailable
 from services.arms.settings import ArmsSettings
 from services.arms.units import XC330_T288, XM430_W350

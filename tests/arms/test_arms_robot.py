@@ -14,7 +14,7 @@ from test_arms_dynamixel import follower_stopped
 
 from bivla.messages import ControlAction, ControlRequest, EventKind, Outcome, RobotMode
 from services.arms.dynamixel import open_pair
-from services.arms.emulator import emulated_calibration
+from services.arms.emulator.bus import emulated_calibration
 from services.arms.mirror import MirroredPair
 from services.controller.control.modes import Mode
 from services.controller.robot.robot import Robot

@@ -30,7 +30,7 @@ from pathlib import Path
 
 from services.arms import table
 from services.arms.calibration import ArmCalibration, Calibration, save
-from services.arms.emulated_motor import ALERT, ERR_CRC, ERR_INSTRUCTION, ERR_LENGTH, EmulatedMotor
+from services.arms.emulator.motor import ALERT, ERR_CRC, ERR_INSTRUCTION, ERR_LENGTH, EmulatedMotor
 from services.arms.settings import ArmsSettings
 
 HEADER = b"\xff\xff\xfd\x00"

@@ -11,7 +11,7 @@ from arms_helpers import LATENCY_MS
 
 from bivla.cli.main import main
 from services.arms.calibration import load
-from services.arms.emulator import emulated_pair
+from services.arms.emulator.bus import emulated_pair
 from services.arms.settings import ArmsSettings
 from services.arms.units import XC330_T288
 

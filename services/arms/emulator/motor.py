@@ -1,5 +1,5 @@
 """One emulated X-series motor: its control table and a simple motor model (see
-:mod:`services.arms.emulator`, which puts motors on a pseudo-terminal bus)."""
+:mod:`services.arms.emulator.bus`, which puts motors on a pseudo-terminal bus)."""
 
 from __future__ import annotations
 

@@ -45,7 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from services.arms.check import check_arm, format_report
+    from services.arms.bringup.check import check_arm, format_report
 
     settings = arms_settings_from(args)
     problems: list[str] = []
@@ -61,7 +61,7 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _calibrate(args: argparse.Namespace) -> int:
-    from services.arms.calibrate import calibrate
+    from services.arms.bringup.calibrate import calibrate
 
     def wait(instruction: str) -> None:
         print(instruction, "Press Enter when done.", flush=True)
@@ -74,7 +74,7 @@ def _calibrate(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from services.arms.busrate import bench
+    from services.arms.bringup.busrate import bench
 
     figures = bench(arms_settings_from(args), max(1, args.ticks))
     if args.json:
@@ -91,7 +91,7 @@ def _bench(args: argparse.Namespace) -> int:
 
 def _emulate(args: argparse.Namespace) -> int:
     from bivla.lifecycle import shutdown_on_signals
-    from services.arms.emulator import emulated_pair
+    from services.arms.emulator.bus import emulated_pair
 
     settings = arms_settings_from(
         argparse.Namespace(leader_port=None, follower_port=None, baud=args.baud, calibration=None)

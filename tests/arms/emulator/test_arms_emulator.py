@@ -18,8 +18,8 @@ from dynamixel_sdk import (
 
 from services.arms import table
 from services.arms.bus import Port
-from services.arms.emulated_motor import ERR_ACCESS, ERR_LIMIT, EmulatedMotor
-from services.arms.emulator import DynamixelEmulator, crc16, stuff, unstuff
+from services.arms.emulator.bus import DynamixelEmulator, crc16, stuff, unstuff
+from services.arms.emulator.motor import ERR_ACCESS, ERR_LIMIT, EmulatedMotor
 from services.arms.units import XC330_T288
 
 
