@@ -31,7 +31,7 @@ from typing import Any, Final
 
 from bivla.errors import BivlaError
 from services.evaluation.tally import COLUMNS, Rate, Tally, tally, tally_by_condition
-from services.evaluation.trial import TrialResult
+from services.evaluation.trials.trial import TrialResult
 
 SCHEMA: Final = "bivla-eval/1"
 TOP_KEYS: Final = (

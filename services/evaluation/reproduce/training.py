@@ -1,0 +1,88 @@
+"""Training one configuration of ``bivla reproduce`` with the training API of ``bivla train``
+(the same dataset loader, encoders and loop), so the tiny ``--quick`` model, which the
+command line cannot describe, goes through the same code."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from services.evaluation.reproduce.plan import ModelPlan, Settings
+from services.evaluation.trials.trial import embed
+
+OFFSETS = 10
+"""DABI offsets (all ten: 10x augmentation, as the paper)."""
+
+
+def policy_config(model: ModelPlan, settings: Settings, text_dim: int) -> Any:
+    """The :class:`~services.policy.configuration.PolicyConfig` of ``model``: the defaults of
+    ``bivla train`` with ``settings.model`` on top."""
+    from services.policy.configuration import PolicyConfig
+
+    return PolicyConfig(
+        variant=model.variant, encoder=model.encoder, text_dim=text_dim, **settings.model
+    )  # type: ignore[arg-type]
+
+
+def train_command(model: ModelPlan, roots: Sequence[Path], settings: Settings, out: Path) -> str:
+    """The ``bivla train`` command line that trains the same model (``--quick``'s tiny model
+    has no command-line form: that is said instead)."""
+    data = " ".join(f"--dataset {r}" for r in roots)
+    encoder = f" --encoder {model.encoder}" if model.encoder else ""
+    command = (
+        f"bivla train {data} --variant {model.variant}{encoder} --out {out} "
+        f"--steps {settings.steps} --batch-size {settings.batch_size} "
+        f"--seed {settings.seed} --threads {settings.threads}"
+    )
+    if settings.model:
+        command += " [with the tiny model of --quick: training API only]"
+    return command
+
+
+def load_samples(
+    model: ModelPlan, roots: Sequence[Path], settings: Settings
+) -> tuple[Any, Any, list[str], dict[str, Any] | None]:
+    """The DABI samples of ``roots`` (as ``bivla train`` loads them), their stats, their task
+    strings and, for Bi-VLA, one embedding per task by the model's encoder."""
+    from services.policy.data.dabi import load_dataset
+
+    template = policy_config(model, settings, 1 if model.variant == "bi-vla" else 0)
+    dataset, stats, tasks = load_dataset(
+        roots, template.chunk_size, tuple(template.image_size), OFFSETS
+    )
+    embeddings = None
+    if model.encoder is not None:
+        embeddings = {task: embed(model.encoder, task) for task in tasks}
+    return dataset, stats, tasks, embeddings
+
+
+def train_model(
+    model: ModelPlan, roots: Sequence[Path], settings: Settings, out: Path, resume: bool
+) -> dict[str, Any]:
+    """Train ``model`` on the datasets ``roots`` into ``out`` (``resume``: continue it).
+
+    Returns:
+        ``{"step", "loss", "samples", "episodes", "tasks", "command"}``.
+    Raises:
+        services.recorder.errors.DatasetError, services.policy.errors.PolicyConfigError: bad data
+            or settings.
+    """
+    from services.policy.training.config import TrainConfig, default_lr_decay_steps
+    from services.policy.training.loop import train
+
+    dataset, stats, tasks, embeddings = load_samples(model, roots, settings)
+    dim = len(next(iter(embeddings.values()))) if embeddings else 0
+    train_config = TrainConfig(
+        steps=settings.steps, batch_size=settings.batch_size, seed=settings.seed,
+        save_every=max(1, min(500, settings.steps)), threads=settings.threads,
+        lr_decay_steps=default_lr_decay_steps(settings.steps),  # as `bivla train` does
+    )  # fmt: skip
+    info = {"roots": [str(r) for r in roots], "tasks": tasks, "samples": len(dataset),
+            "episodes": len(dataset.episodes)}  # fmt: skip
+    result = train(policy_config(model, settings, dim), train_config, dataset, stats, embeddings,
+                   out, resume=resume, dataset_info=info, progress=False)  # fmt: skip
+    last = result.history[-1] if result.history else {}
+    return {"step": result.step, "loss": last.get("loss"), "samples": len(dataset),
+            "episodes": len(dataset.episodes), "tasks": tasks,
+            "command": train_command(model, roots, settings, out)}  # fmt: skip
