@@ -185,7 +185,7 @@ def _mix(settings: Settings, siglip: bool) -> ModelPlan:
     """Bi-VLA Mix: one policy on both tasks' data (SigLIP when present, else MiniLM)."""
     encoder = "siglip" if siglip else "minilm"
     data = PER_TASK if settings.quick else ("mix",)
-    note = "" if siglip else "MiniLM in place of SigLIP (no SigLIP weights on this machine)"
+    note = "" if siglip else "MiniLM in place of SigLIP (no SigLIP weights found)"
     method = "Bi-VLA (SigLIP-Mix)" if siglip else "Bi-VLA (MiniLM-Mix)"
     return ModelPlan(f"bi-vla-mix-{encoder}", method, "Bi-VLA (SigLIP-Mix)", "bi-vla", encoder,
                      data, (TWO_TARGET, TWO_SOURCE, THREE_BALL), "Two-Target and Two-Source",

@@ -9,10 +9,13 @@
    are recorded as skipped, with the reason.
 3. **eval**: every (model, task) pair with ``bivla eval``'s machinery into
    ``OUT/eval/<model>/<task>[-swap]`` (report, table, videos, joint plots).
-4. **results**: ``docs/results.md`` (or ``--results``): our tables beside the paper's.
+4. **results**: ``docs/results.md`` (or ``--results``), from the stage records alone
+   (:mod:`services.evaluation.record_page`).
 
-Every stage is recorded in ``OUT/manifest.json``; a rerun reuses finished stages whose inputs
-did not change (see :mod:`services.evaluation.manifest`).
+Every finished stage writes its record (:mod:`services.evaluation.records`, default
+``results/reproduce/``); a rerun skips every stage whose record matches its inputs, here or on
+another machine (:mod:`services.evaluation.progress`). ``OUT/manifest.json`` keeps what only
+this machine needs: a training running (it resumes), stages failed or skipped.
 """
 
 from __future__ import annotations
@@ -27,11 +30,14 @@ from pathlib import Path
 from typing import Any
 
 from bivla.errors import BivlaError
+from services.evaluation.ledger import Ledger, checkpoint_folder
 from services.evaluation.manifest import Manifest
-from services.evaluation.plan import EVAL_SEED, TWO_TARGET, DatasetPlan, ModelPlan, Settings
+from services.evaluation.plan import EVAL_SEED, DatasetPlan, ModelPlan, Settings
 from services.evaluation.plan import datasets as dataset_plans
 from services.evaluation.plan import models as model_plans
-from services.evaluation.results import write_results
+from services.evaluation.progress import collect_key, eval_stage_name, evaluations
+from services.evaluation.record_page import write_page
+from services.evaluation.records import RecordStore
 
 ROBOT = "omx0"
 COLLECT_TIMEOUT_S = 300.0
@@ -45,14 +51,18 @@ class ReproduceError(BivlaError):
 
 @dataclass
 class Options:
-    """out: output folder. results: the results page. fresh: ignore the old manifest.
-    command: the command line that started this (quoted in the results page)."""
+    """out: output folder (datasets, weights, media: not committed). results: the results
+    page. fresh: ignore the old manifest and records. command: the command line that started
+    this. records: the stage records (default ``OUT/records``). only: glob patterns of the
+    stages to run, with what they need (empty: every stage)."""
 
     out: Path
     results: Path
     settings: Settings
     fresh: bool = False
     command: str = "bivla reproduce"
+    records: Path | None = None
+    only: tuple[str, ...] = ()
 
 
 def weights_missing(encoder: str | None) -> str | None:
@@ -106,6 +116,10 @@ class Reproduction:
         self.siglip_missing = weights_missing("siglip")
         self.datasets = dataset_plans(self.settings)
         self.models = model_plans(self.settings, siglip=self.siglip_missing is None)
+        self.records = RecordStore(options.records or self.out / "records", options.fresh)
+        blocked = {m.name: why for m in self.models if (why := weights_missing(m.encoder))}
+        self.ledger = Ledger(self.records, self.out, self.settings, self.datasets, self.models,
+                             blocked, options.only, say, options.command)  # fmt: skip
 
     def run(self) -> Path:
         """Every stage, then the results page; returns its path.
@@ -115,41 +129,23 @@ class Reproduction:
         """
         begin = time.perf_counter()
         self.collect_all()
-        for model in self.models:
+        for model in self.models:  # each model's evaluations right after it: one sitting
             self.train(model)
-        for model in self.models:
             for task, swap in self.evaluations(model):
                 self.evaluate(model, task, swap)
         self.manifest.data["last_run_wall_s"] = round(time.perf_counter() - begin, 1)
         self.manifest.save()
-        path = write_results(self.options.results, self)
+        path = write_page(self.options.results, self.records, self.settings)
         self.say(f"results: {path}")
         return path
 
-    def _reuse(self, name: str, params: dict[str, Any], output: Path) -> bool:
-        """Stage ``name`` finished with ``params`` and its ``output`` is still there."""
-        if self.manifest.reusable(name, params) and output.exists():
-            self.say(f"{name}: reused")
-            return True
-        return False
-
     def evaluations(self, model: ModelPlan) -> list[tuple[str, bool]]:
         """(task, instruction swap) pairs ``model`` is evaluated on."""
-        pairs = [(task, False) for task in model.tasks]
-        if self.settings.swap and model.variant == "bi-vla" and TWO_TARGET in model.tasks:
-            pairs.append((TWO_TARGET, True))
-        return pairs
+        return evaluations(model, self.settings)
 
     # -- collect ------------------------------------------------------------------------
-    def collect_params(self, plan: DatasetPlan) -> dict[str, Any]:
-        return {"tasks": plan.tasks, "per_condition": plan.per_condition, "seed": plan.seed}
-
     def collect_all(self) -> None:
-        pending = []
-        for plan in self.datasets:
-            folder = self.out / "datasets" / plan.name
-            if not self._reuse(f"collect/{plan.name}", self.collect_params(plan), folder):
-                pending.append(plan)
+        pending = [p for p in self.datasets if not self.ledger.skip(f"collect/{p.name}")]
         if not pending:
             return
         self.say("starting a router and a lockstep robot for the demonstrations ...")
@@ -161,7 +157,7 @@ class Reproduction:
         from services.recorder.collector import run_collection
         from services.recorder.errors import RecorderError
 
-        name, params = f"collect/{plan.name}", self.collect_params(plan)
+        name, params = f"collect/{plan.name}", collect_key(plan)
         folder = self.out / "datasets" / plan.name
         shutil.rmtree(folder, ignore_errors=True)  # a collection does not resume
         command = (
@@ -176,42 +172,33 @@ class Reproduction:
         except RecorderError as exc:
             self.manifest.record(name, "failed", params, reason=str(exc), command=command)
             raise ReproduceError(f"{name} failed: {exc}") from exc
-        self.manifest.record(name, "done", params, wall_s=round(time.perf_counter() - begin, 1),
+        wall = round(time.perf_counter() - begin, 1)
+        self.manifest.record(name, "done", params, wall_s=wall,
                              dataset=str(folder.relative_to(self.out)), kept=len(report.kept),
                              summary=report.summary(), command=command)  # fmt: skip
+        summary = {"kept": len(report.kept), "summary": report.summary()}
+        self.ledger.put_collection(name, wall, command, summary)
         self.say(f"{name}: {report.summary()}")
 
     # -- train --------------------------------------------------------------------------
     def checkpoint(self, model: ModelPlan) -> Path:
-        return self.out / "checkpoints" / model.name
+        return checkpoint_folder(self.out, model)
 
     def train_params(self, model: ModelPlan) -> dict[str, Any]:
-        s = self.settings
-        data = {
-            d: self.manifest.stages.get(f"collect/{d}", {}).get("finished_at")
-            for d in model.datasets
-        }
-        return {
-            "variant": model.variant,
-            "encoder": model.encoder,
-            "datasets": data,
-            "steps": s.steps,
-            "batch_size": s.batch_size,
-            "seed": s.seed,
-            "model": s.to_json()["model"],
-        }
+        """The training's key: its settings and its datasets' hashes (from their records)."""
+        return self.ledger.progress.key(self.ledger.stage(f"train/{model.name}")) or {}
 
     def train(self, model: ModelPlan) -> None:
         from services.evaluation.training import train_model
 
         name, params = f"train/{model.name}", self.train_params(model)
-        missing = weights_missing(model.encoder)
+        missing = self.ledger.progress.blocked_reason(self.ledger.stage(name))
         if missing is not None:
             self.manifest.record(name, "skipped", params, reason=missing)
             self.say(f"{name}: skipped: no {model.encoder} weights ({missing.splitlines()[0]})")
             return
         folder = self.checkpoint(model)
-        if self._reuse(name, params, folder / "config.json"):
+        if self.ledger.skip(name):
             return
         resume = self.manifest.resumable(name, params) and (folder / "config.json").exists()
         if not resume:
@@ -224,25 +211,20 @@ class Reproduction:
         begin = time.perf_counter()
         roots = [self.out / "datasets" / d for d in model.datasets]
         info = train_model(model, roots, self.settings, folder, resume)
-        self.manifest.record(name, "done", params, wall_s=round(time.perf_counter() - begin, 1),
+        wall = round(time.perf_counter() - begin, 1)
+        self.manifest.record(name, "done", params, wall_s=wall,
                              checkpoint=str(folder.relative_to(self.out)), **info)  # fmt: skip
+        self.ledger.put_training(name, wall, info)
         self.say(f"{name}: step {info['step']}, loss {info['loss']}")
 
     # -- eval ---------------------------------------------------------------------------
     def eval_name(self, model: ModelPlan, task: str, swap: bool) -> str:
-        return f"eval/{model.name}/{task}{'-swap' if swap else ''}"
+        return eval_stage_name(model, task, swap)
 
     def eval_params(self, model: ModelPlan, task: str, swap: bool) -> dict[str, Any]:
-        s = self.settings
-        trained = self.manifest.stages.get(f"train/{model.name}", {}).get("finished_at")
-        return {
-            "trained": trained,
-            "trials": s.trials,
-            "seed": EVAL_SEED,
-            "swap": swap,
-            "time_limit": s.time_limit,
-            "videos": s.videos,
-        }
+        """The evaluation's key: its settings and its model's weights hash (from its record)."""
+        stage = self.ledger.stage(self.eval_name(model, task, swap))
+        return self.ledger.progress.key(stage) or {}
 
     def eval_config(self, model: ModelPlan, task: str, swap: bool) -> Any:
         """The :class:`~services.evaluation.evaluate.EvalConfig` of one evaluation stage."""
@@ -259,13 +241,13 @@ class Reproduction:
         from services.evaluation.evaluate import evaluate
 
         name, params = self.eval_name(model, task, swap), self.eval_params(model, task, swap)
-        train = self.manifest.stages.get(f"train/{model.name}", {})
-        if train.get("status") != "done":
-            reason = f"{model.name} was not trained: {train.get('reason')}"
+        blocked = self.ledger.progress.blocked_reason(self.ledger.stage(name))
+        if blocked is not None:
+            reason = f"{model.name} was not trained: {blocked}"
             self.manifest.record(name, "skipped", params, reason=reason)
             return
         config = self.eval_config(model, task, swap)
-        if self._reuse(name, params, config.out / "eval.json"):
+        if self.ledger.skip(name):
             return
         self.say(f"{name}: {eval_command(config)}")
         report = evaluate(config, say=lambda line: self.say(f"  {line}"))
@@ -274,6 +256,8 @@ class Reproduction:
                              report=str((config.out / "eval.json").relative_to(self.out)),
                              command=eval_command(config),
                              overall=report["overall"]["overall"]["rate"])  # fmt: skip
+        if status == "done":
+            self.ledger.put_evaluation(name, eval_command(config), report)
         if status == "failed":
             raise ReproduceError(f"{name}: {len(report['failures'])} worker(s) failed or it was "
                                  f"interrupted; see {config.out / 'eval.json'}")  # fmt: skip

@@ -3,17 +3,24 @@ demonstrations (3 Up + 3 Down per task, 1 per condition for Mix), trains Bi-ACT,
 the offline encoder (MiniLM), Bi-VLA (DistilBERT / SigLIP) when their weights are on this
 machine, and Bi-VLA Mix, evaluates them on Two-Target, Two-Source and Three-ball, and writes
 the results page beside the paper's numbers. Resumable: rerun the same command and finished
-stages are reused (OUT/manifest.json). --quick is the CI-sized version (tiny models, 1 demo
-per condition, 2 short trials per condition: a few minutes)."""
+stages are reused. Every finished stage writes a small record (settings, command, commit,
+input and weights hashes, results, wall time) under --records (default results/reproduce, to
+be committed): a rerun on any machine skips the stages recorded, and the page is generated
+from the records alone (--report). --status says what is done and left. --quick is the
+CI-sized version (tiny models, 1 demo per condition, 2 short trials per condition: a few
+minutes; records in OUT/records)."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 from pathlib import Path
 
+from bivla.errors import ConfigError
 from services.evaluation.plan import Settings, quick_settings
+from services.evaluation.progress import Progress
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -50,6 +57,27 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--threads", type=int, default=None, help="torch threads per training (default 1)"
     )
     p.add_argument("--no-swap", action="store_true", help="skip the instruction-swap runs")
+    p.add_argument(
+        "--records",
+        type=Path,
+        default=None,
+        help="stage records (default results/reproduce; with --quick OUT/records)",
+    )
+    p.add_argument(
+        "--only",
+        action="append",
+        default=[],
+        metavar="STAGE",
+        help="run only the stages whose name matches this glob (and what they need); repeatable",
+    )
+    what = p.add_mutually_exclusive_group()
+    what.add_argument(
+        "--status", action="store_true", help="print what is done and left; run nothing"
+    )
+    what.add_argument(
+        "--report", action="store_true", help="write the results page from the records; run nothing"
+    )
+    p.add_argument("--json", action="store_true", help="with --status: JSON on stdout")
     p.set_defaults(func=run)
 
 
@@ -70,18 +98,41 @@ def run(args: argparse.Namespace) -> int:
     from services.evaluation.reproduce import Options, Reproduction
 
     interruptible()
+    if args.json and not args.status:
+        raise ConfigError("--json: only with --status")
     settings = settings_from(args)
     out = args.out or Path("runs/reproduce-quick" if args.quick else "runs/reproduce")
     results = args.results or (out / "results.md" if args.quick else Path("docs/results.md"))
+    records = args.records or (out / "records" if args.quick else Path("results/reproduce"))
 
     def say(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
-    options = Options(
-        out=out, results=results, settings=settings, fresh=args.fresh, command=_command(args)
-    )
-    Reproduction(options, say).run()
+    if args.report:
+        from services.evaluation.record_page import write_page
+        from services.evaluation.records import RecordStore
+
+        print(write_page(results, RecordStore(records), settings))
+        return 0
+    options = Options(out=out, results=results, settings=settings, fresh=args.fresh,
+                      command=_command(args), records=records,
+                      only=tuple(args.only))  # fmt: skip
+    reproduction = Reproduction(options, say)
+    if args.status:
+        return _status(reproduction.ledger.progress, records, args.json)
+    reproduction.run()
     print(results)
+    return 0
+
+
+def _status(progress: Progress, records: Path, as_json: bool) -> int:
+    from services.evaluation.status import stage_statuses, status_json, status_text
+
+    lines = stage_statuses(progress)
+    if as_json:
+        print(json.dumps(status_json(lines, str(records)), indent=1))
+    else:
+        print(status_text(lines, str(records)))
     return 0
 
 
@@ -97,9 +148,12 @@ def _command(args: argparse.Namespace) -> str:
         "batch_size",
         "time_limit",
         "workers",
+        "records",
     ):
         value = getattr(args, flag)
         if value is not None:
             words += [f"--{flag.replace('_', '-')}", str(value)]
     words += (["--no-swap"] if args.no_swap else []) + (["--fresh"] if args.fresh else [])
+    for pattern in args.only:
+        words += ["--only", pattern]
     return shlex.join(words)

@@ -8,22 +8,18 @@ test_reproduce_quick.py).
 from __future__ import annotations
 
 import argparse
-import contextlib
-import json
 import re
 from pathlib import Path
 
 import pytest
+from reproduce_fakes import Fakes, install
 
 from bivla.errors import ConfigError
-from services.evaluation import reproduce as reproduce_module
 from services.evaluation.manifest import Manifest, ManifestError
-from services.evaluation.plan import EVAL_SEED, Settings, datasets, models, quick_settings
-from services.evaluation.report import ReportInputs, build_report
+from services.evaluation.plan import Settings, datasets, models, quick_settings
 from services.evaluation.reproduce import Options, Reproduction, weights_missing
 from services.evaluation.reproduce_cli import register, settings_from
 from services.evaluation.training import train_command
-from services.evaluation.trial import TrialResult
 
 
 def fake_siglip_cache(hf_home: Path) -> None:
@@ -120,80 +116,9 @@ def test_manifest_reuses_only_finished_stages_with_the_same_params(tmp_path: Pat
         Manifest(tmp_path / "bad.json")
 
 
-class Fakes:
-    """Stand-ins for the collection, training and evaluation; they count their calls."""
-
-    def __init__(self) -> None:
-        self.calls: dict[str, list] = {"collect": [], "train": [], "eval": []}
-
-    def collect(self, bus, robot, tasks, per_condition, folder, seed, timeout, progress):
-        self.calls["collect"].append((tuple(tasks), per_condition, seed))
-        folder.mkdir(parents=True)
-
-        class Report:
-            kept = [object()] * (2 * per_condition * len(tasks))
-
-            def summary(self) -> str:
-                return f"kept {len(self.kept)}"
-
-        return Report()
-
-    def train(self, model, roots, settings, out, resume):
-        self.calls["train"].append((model.name, resume))
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "config.json").write_text("{}")
-        return {"step": settings.steps, "loss": 0.25, "command": f"bivla train ... {model.name}"}
-
-    def evaluate(self, config, say=None):
-        self.calls["eval"].append((config.policy.name, config.task, config.instruction_swap))
-        assert config.seed == EVAL_SEED
-        trials = [
-            TrialResult(
-                c,
-                config.seed + i,
-                "t",
-                "success" if c == "up" else "dropped",
-                {"pick": 1.0},
-                3.0,
-                1.0,
-            )
-            for c in ("up", "down")
-            for i in range(config.trials)
-        ]
-        report = build_report(
-            ReportInputs(
-                {"path": str(config.policy), "model_id": "m", "variant": "x", "encoder": None},
-                config.task,
-                ["up", "down"],
-                {"up": "t", "down": "u"},
-                config.instruction_swap,
-                {"trials_per_condition": config.trials, "seed": config.seed},
-                trials,
-                len(trials),
-                1.0,
-            )
-        )
-        config.out.mkdir(parents=True, exist_ok=True)
-        (config.out / "eval.json").write_text(json.dumps(report))
-        (config.out / "table.md").write_text("| Method |")
-        return report
-
-
 @pytest.fixture()
 def fakes(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> Fakes:
-    import services.evaluation.evaluate as evaluate_module
-    import services.evaluation.training as training_module
-    import services.recorder.collector as collect_module
-
-    monkeypatch.setenv("HF_HOME", str(tmp_path / "hf"))  # no SigLIP, no DistilBERT
-    fakes = Fakes()
-    monkeypatch.setattr(
-        reproduce_module, "collection_services", lambda log: contextlib.nullcontext(None)
-    )
-    monkeypatch.setattr(collect_module, "run_collection", fakes.collect)
-    monkeypatch.setattr(training_module, "train_model", fakes.train)
-    monkeypatch.setattr(evaluate_module, "evaluate", fakes.evaluate)
-    return fakes
+    return install(monkeypatch, tmp_path)
 
 
 def run(tmp_path: Path, **changes) -> Reproduction:
@@ -236,6 +161,7 @@ def test_an_interrupted_training_resumes_and_new_data_retrains(fakes: Fakes, tmp
     name = "train/bi-act-two-target"
     record = first.manifest.stages[name]
     first.manifest.record(name, "running", record["params"])
+    first.records.path(name).unlink()  # interrupted: it never finished, so it has no record
     fakes.calls["train"].clear()
     run(tmp_path)
     assert fakes.calls["train"] == [("bi-act-two-target", True)]
@@ -253,13 +179,14 @@ def test_the_results_page_sets_our_numbers_beside_the_papers(fakes: Fakes, tmp_p
     sections = page.split("\n## ")
     two_target = next(s for s in sections if s.startswith("Two-Target"))
     assert "| Bi-ACT | Up | 100 (100) | 0 (100) | 0 (100) | 100 (100) |" in two_target
-    for overall in ("**50 [", "skipped (60)**", "skipped (90)**", "(70)**"):
+    for overall in ("**50 [", "not run (60)**", "not run (90)**", "(70)**"):
         assert overall in two_target
     assert "(95)**" in next(s for s in sections if s.startswith("Two-Source (vision"))
     assert "(75)**" in next(s for s in sections if s.startswith("Two-Source, unlearned"))
     assert "Bi-VLA (MiniLM-Mix)" in page and "MiniLM in place of SigLIP" in page
     assert "## Language following: instruction swap" in page
-    assert "## Skipped" in page and "bi-vla-siglip-two-target" in page
+    assert "not run: `bivla reproduce --quick --records" in page
+    assert "--only eval/bi-vla-siglip-two-target/two-target`" in page
     assert "bivla eval --policy" in page and "--time-limit 1 --method 'Bi-ACT'" in page
     assert "`bivla collect --task two-target --per-condition 1 --seed 0" in page
-    assert "](out/eval/bi-act-two-target/two-target/table.md)" in page
+    assert "record `" + str(tmp_path / "out/records/eval/bi-act-two-target/two-target.json") in page

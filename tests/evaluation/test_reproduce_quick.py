@@ -68,7 +68,7 @@ def test_reproduce_quick_runs_every_stage_and_reuses_them(tmp_path: Path) -> Non
         "Two-Target (language",
         "Two-Source (vision",
         "unlearned 3-ball",
-        "## Skipped",
+        "## Cost",
         "How these numbers were made",
     ):
         assert title in page

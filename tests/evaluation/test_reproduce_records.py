@@ -1,0 +1,223 @@
+"""``bivla reproduce`` resumed from its stage records (results/reproduce): what is skipped,
+what is redone when outputs are gone, ``--status`` and ``--report`` from the records alone.
+
+Collection, training and evaluation are the fakes of test_reproduce.py (they write what the
+real ones write, in milliseconds); the real ``--quick`` run is in
+test_reproduce_records_quick.py.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from reproduce_fakes import Fakes, install
+from test_reproduce import reproduce_args
+
+from bivla.errors import ConfigError
+from services.evaluation.plan import quick_settings
+from services.evaluation.record_page import render_page
+from services.evaluation.records import MAX_RECORD_BYTES, RecordError, RecordStore
+from services.evaluation.reproduce import Options, Reproduction
+from services.evaluation.reproduce_cli import run as cli_run
+from services.evaluation.status import stage_statuses, status_json
+
+TRAINED = 5
+EVALUATED = 9
+NO_CALLS: dict[str, list] = {"collect": [], "train": [], "eval": []}
+
+
+@pytest.fixture()
+def fakes(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> Fakes:
+    return install(monkeypatch, tmp_path)
+
+
+def run(
+    tmp_path: Path, out: str = "out", only: tuple[str, ...] = (), fresh: bool = False,
+    lines: list[str] | None = None,
+) -> Reproduction:  # fmt: skip
+    options = Options(tmp_path / out, tmp_path / "results.md", quick_settings(),
+                      records=tmp_path / "records", only=only, fresh=fresh)  # fmt: skip
+    reproduction = Reproduction(options, say=(lines if lines is not None else []).append)
+    reproduction.run()
+    return reproduction
+
+
+def calls(fakes: Fakes) -> dict[str, list]:
+    made, fakes.calls = fakes.calls, {"collect": [], "train": [], "eval": []}
+    return made
+
+
+def test_every_stage_writes_a_record_and_a_rerun_skips_them_all(fakes, tmp_path) -> None:
+    run(tmp_path)
+    made = calls(fakes)
+    assert (len(made["collect"]), len(made["train"]), len(made["eval"])) == (2, TRAINED, EVALUATED)
+    records = RecordStore(tmp_path / "records").all()
+    assert len(records) == 2 + TRAINED + EVALUATED
+    trained = records["train/bi-act-two-target"]
+    assert len(trained.outputs["weights_sha256"]) == 64 and trained.results["step"] == 10
+    assert trained.code_commit != "" and trained.machine["cpu_count"] >= 1
+    evaluated = records["eval/bi-act-two-target/two-target"]
+    assert evaluated.key["weights_sha256"] == trained.outputs["weights_sha256"]
+    assert evaluated.results["report"]["overall"]["n"] == 2
+    text = (tmp_path / "records/eval/bi-act-two-target/two-target.json").read_text()
+    assert json.loads(text) == json.loads(json.dumps(json.loads(text), sort_keys=True))
+    lines: list[str] = []
+    run(tmp_path, lines=lines)
+    assert calls(fakes) == NO_CALLS
+    assert sum(": reused (record at" in line for line in lines) == 2 + TRAINED + EVALUATED
+
+
+def test_a_fresh_clone_with_only_the_records_runs_nothing(fakes, tmp_path) -> None:
+    run(tmp_path)
+    calls(fakes)
+    page = (tmp_path / "results.md").read_text()
+    shutil.rmtree(tmp_path / "out")  # no datasets, no weights, no manifest: only the records
+    run(tmp_path, out="elsewhere")
+    assert calls(fakes) == NO_CALLS
+    assert (tmp_path / "results.md").read_text() == page
+
+
+def test_missing_weights_are_retrained_only_for_an_evaluation_left(fakes, tmp_path) -> None:
+    run(tmp_path)
+    calls(fakes)
+    shutil.rmtree(tmp_path / "out" / "checkpoints")
+    (tmp_path / "records/eval/bi-act-two-source/three-ball.json").unlink()
+    lines: list[str] = []
+    run(tmp_path, lines=lines)
+    made = calls(fakes)
+    assert made["collect"] == []
+    assert made["train"] == [("bi-act-two-source", False)]
+    # new weights: the model's other evaluation is redone too, so both rows are of one model
+    assert sorted(task for _, task, _ in made["eval"]) == ["three-ball", "two-source"]
+    said = [line for line in lines if " missing (record at" in line]
+    assert said == [
+        f"train/bi-act-two-source: weights of bi-act-two-source missing (record at "
+        f"{tmp_path / 'records/train/bi-act-two-source.json'}); retraining: ~0 s"
+    ]
+
+
+def test_missing_data_is_collected_again_only_for_a_training_left(fakes, tmp_path) -> None:
+    run(tmp_path)
+    calls(fakes)
+    shutil.rmtree(tmp_path / "out")
+    (tmp_path / "records/train/bi-act-two-target.json").unlink()
+    lines: list[str] = []
+    run(tmp_path, lines=lines)
+    made = calls(fakes)
+    assert [tasks for tasks, _, _ in made["collect"]] == [("two-target",)]
+    assert [name for name, _ in made["train"]] == ["bi-act-two-target"]
+    assert any(line.startswith("collect/two-target: dataset missing") for line in lines)
+
+
+def test_only_runs_the_stages_named_and_what_they_need(fakes, tmp_path) -> None:
+    run(tmp_path, only=("eval/bi-act-two-source/*",))
+    made = calls(fakes)
+    assert [tasks for tasks, _, _ in made["collect"]] == [("two-source",)]
+    assert made["train"] == [("bi-act-two-source", False)]
+    assert sorted(task for _, task, _ in made["eval"]) == ["three-ball", "two-source"]
+    page = (tmp_path / "results.md").read_text()
+    assert "--only eval/bi-act-two-target/two-target`" in page
+
+
+def test_fresh_redoes_every_stage_in_spite_of_the_records(fakes, tmp_path) -> None:
+    run(tmp_path)
+    calls(fakes)
+    run(tmp_path, fresh=True)
+    made = calls(fakes)
+    assert (len(made["collect"]), len(made["train"]), len(made["eval"])) == (2, TRAINED, EVALUATED)
+
+
+def test_status_and_report_read_the_records_alone(fakes, tmp_path, capsys) -> None:
+    records, page = tmp_path / "records", tmp_path / "page.md"
+    flags = ["--quick", "--out", str(tmp_path / "nothing"), "--records", str(records)]
+    assert cli_run(reproduce_args([*flags, "--status", "--json"])) == 0
+    before = json.loads(capsys.readouterr().out)
+    assert before["done"] == 0 and before["left"] == 2 + TRAINED + EVALUATED
+    assert before["blocked"] == 3 + 4  # the DistilBERT and SigLIP trainings, their evaluations
+    assert all(s["estimate_s"] > 0 for s in before["stages"] if s["state"] == "left")
+    run(tmp_path)
+    calls(fakes)
+    shutil.rmtree(tmp_path / "out")
+    assert cli_run(reproduce_args([*flags, "--status"])) == 0
+    text = capsys.readouterr().out
+    assert f"records: {records}: {2 + TRAINED + EVALUATED} done, 0 left, 7 blocked" in text
+    assert cli_run(reproduce_args([*flags, "--report", "--results", str(page)])) == 0
+    assert capsys.readouterr().out.strip() == str(page)
+    assert calls(fakes) == NO_CALLS
+    assert page.read_text() == (tmp_path / "results.md").read_text()
+    assert "**16 of 23 stages done**" in page.read_text()
+
+
+def test_the_estimates_come_from_similar_records(fakes, tmp_path) -> None:
+    run(tmp_path, only=("eval/bi-act-two-target/*",))
+    options = Options(tmp_path / "out", tmp_path / "results.md", quick_settings(),
+                      records=tmp_path / "records")  # fmt: skip
+    lines = {s.stage: s for s in stage_statuses(Reproduction(options, say=print).ledger.progress)}
+    assert lines["train/bi-act-two-target"].state == "done"
+    assert lines["train/bi-act-two-source"].basis == "1 similar record(s)"
+    assert lines["eval/bi-act-two-source/two-source"].basis == "1 similar record(s)"
+    assert lines["collect/two-source"].basis == "1 similar record(s)"
+    assert lines["train/bi-vla-siglip-two-source"].state == "blocked"
+    left = [s for s in lines.values() if s.state == "left"]
+    assert len(left) == 1 + 4 + 8
+    data = status_json(list(lines.values()), "r")
+    assert data["estimate_left_s"] == pytest.approx(sum(s.estimate_s for s in left), abs=0.1)
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("{not json", "not JSON"),
+        ('{"schema": "other"}', "not a bivla-stage-record/1 record"),
+        ("x" * (MAX_RECORD_BYTES + 1), f"over {MAX_RECORD_BYTES}"),
+        ("edit", "field 'wall_s' missing or not int or float"),
+    ],
+)
+def test_a_bad_record_is_refused_naming_its_file(fakes, tmp_path, content, message) -> None:
+    run(tmp_path)
+    path = tmp_path / "records/train/bi-act-two-target.json"
+    if content == "edit":
+        data = json.loads(path.read_text())
+        data["wall_s"] = "fast"
+        content = json.dumps(data)
+    path.write_text(content)
+    for action in (lambda: run(tmp_path), lambda: render_page(RecordStore(path.parents[1]),
+                                                              quick_settings())):  # fmt: skip
+        with pytest.raises(RecordError, match=message) as caught:
+            action()
+        assert str(path) in str(caught.value)
+
+
+def test_a_record_under_another_name_is_refused(fakes, tmp_path) -> None:
+    run(tmp_path)
+    records = tmp_path / "records"
+    shutil.copy(records / "train/bi-act-two-source.json", records / "train/bi-act-two-target.json")
+    with pytest.raises(RecordError, match="holds the record of 'train/bi-act-two-source'"):
+        RecordStore(records).all()
+
+
+def test_an_evaluation_too_large_for_a_record_keeps_its_tallies(fakes, tmp_path, monkeypatch):
+    import services.evaluation.evaluate as evaluate_module
+
+    real = fakes.evaluate
+
+    def wordy(config, say=None):
+        report = real(config, say)
+        for trial in report["trials"]:
+            trial["fault"] = "x" * MAX_RECORD_BYTES
+        return report
+
+    monkeypatch.setattr(evaluate_module, "evaluate", wordy)
+    run(tmp_path, only=("eval/bi-act-two-target/two-target",))
+    kept = RecordStore(tmp_path / "records").get("eval/bi-act-two-target/two-target")
+    assert kept is not None and kept.results["report"]["trials"] == []
+    assert kept.results["report"]["trials_left_out"] == 2
+    assert kept.results["report"]["overall"]["n"] == 2
+
+
+def test_json_goes_with_status_only() -> None:
+    with pytest.raises(ConfigError, match="--json: only with --status"):
+        cli_run(reproduce_args(["--quick", "--json"]))
