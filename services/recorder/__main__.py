@@ -4,6 +4,8 @@ and ``BIVLA_ZENOH_*``; ``--root`` and ``--robot`` override; ``--log-level``, def
 from __future__ import annotations
 
 import argparse
+import logging
+import os
 import sys
 
 from bivla.bus import BusSettings
@@ -20,7 +22,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def record(args: argparse.Namespace) -> None:
     settings = load_settings(RecorderSettings, root=args.root, robot=args.robot)
-    run(settings, load_settings(BusSettings))
+    if not run(settings, load_settings(BusSettings)):
+        # The writer thread is inside pyarrow or PyAV: letting the interpreter finalise under
+        # it can abort the process (PyGILState_Release, exit -6). Its episode is rebuilt from
+        # the raw log at the next start, so leave now.
+        logging.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
 
 
 if __name__ == "__main__":

@@ -18,8 +18,9 @@ log = logging.getLogger("services.recorder")
 POLL_S = 0.05
 
 
-def run(settings: RecorderSettings, bus: BusSettings) -> None:
-    """Record until a signal arrives; the running episode's log is finished before exit."""
+def run(settings: RecorderSettings, bus: BusSettings) -> bool:
+    """Record until a signal arrives; the running episode's log is finished before exit.
+    Returns ``False`` when the dataset writer was still busy (see ``__main__``)."""
     recorder = Recorder(settings)
     log.info("recording %s into %s", keys.robot_wildcard(settings.robot), settings.root)
     try:
@@ -49,7 +50,8 @@ def run(settings: RecorderSettings, bus: BusSettings) -> None:
                     recorder.poll()
                     presence.beat("recording" if recorder.status().recording else "idle")
     finally:
-        recorder.close(timeout=0.8)
+        finished = recorder.close(timeout=0.8)
+    return finished
 
 
 def _deliver(recorder: Recorder, received: Received) -> None:

@@ -199,15 +199,18 @@ class Recorder:
             malformed=malformed,
         )
 
-    def close(self, timeout: float = 1.5) -> None:
+    def close(self, timeout: float = 1.5) -> bool:
         """Finish running episodes' logs as incomplete and let the writer finish within
-        ``timeout`` s (what it cannot finish is rebuilt from the raw log at the next start)."""
+        ``timeout`` s; ``False`` if it is still writing (what it could not finish is rebuilt
+        from the raw log at the next start)."""
         with self._lock:
             for episode_id, entry in list(self._open.items()):
                 ended = entry.buffer.ended
                 self._finish(episode_id, entry, complete=ended)
-        if not self.background.close(timeout):
-            log.warning(
-                "dataset writer still busy at exit: the episode will be rebuilt from "
-                "its raw log at the next start"
-            )
+        if self.background.close(timeout):
+            return True
+        log.warning(
+            "dataset writer still busy at exit: the episode will be rebuilt from "
+            "its raw log at the next start"
+        )
+        return False

@@ -1,9 +1,13 @@
 """``bivla reproduce --quick`` end to end: real demonstrations through a robot service, tiny
-models, short trials. CI checks the files and their schema, not the success rates."""
+models, short trials. CI checks the files and their schema, not the success rates; then the
+run spread over two machines: a fresh output folder holding only a copy of the first run's
+stage records (no data, no weights: a fresh clone) runs nothing, says everything is done and
+writes the same page. One quick run serves both (it is most of the test's time)."""
 
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 import time
@@ -12,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from services.evaluation.report import check_report
+from services.evaluation.reproduce.records import MAX_RECORD_BYTES, RecordStore
 
 pytestmark = [pytest.mark.slow, pytest.mark.network]
 
@@ -23,16 +28,16 @@ TRAINED = (
     "bi-vla-mix-minilm",
 )
 EVALUATED = 9
+STAGES_DONE = 2 + len(TRAINED) + EVALUATED
 
 
-def reproduce(out: Path) -> tuple[subprocess.CompletedProcess, float]:
+def reproduce(out: Path, *flags: str) -> tuple[subprocess.CompletedProcess, float]:
     begin = time.monotonic()
     result = subprocess.run(
-        [sys.executable, "-m", "bivla.cli.main", "reproduce", "--quick", "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
+        [sys.executable, "-m", "bivla.cli.main", "reproduce", "--quick", "--out", str(out),
+         *flags],
+        capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
     return result, time.monotonic() - begin
 
 
@@ -75,5 +80,39 @@ def test_reproduce_quick_runs_every_stage_and_reuses_them(tmp_path: Path) -> Non
 
     again, took_again = reproduce(out)
     assert again.returncode == 0, again.stderr[-4000:]
-    assert "training" not in again.stderr and again.stderr.count(": reused") >= 2 + 5 + 9
+    assert "training" not in again.stderr and again.stderr.count(": reused") >= STAGES_DONE
     assert took_again < took
+    check_records(out / "records")
+    a_second_machine_with_only_the_records_runs_nothing(out, tmp_path)
+
+
+def check_records(records: Path) -> None:
+    found = RecordStore(records).all()
+    assert len(found) == STAGES_DONE
+    assert all(p.stat().st_size < MAX_RECORD_BYTES for p in records.rglob("*.json"))
+    assert len(found["collect/two-target"].outputs["data_sha256"]) == 64
+    trained = found["train/bi-vla-minilm-two-target"]
+    assert len(trained.outputs["weights_sha256"]) == 64 and trained.results["train_log"]
+    report = found["eval/bi-vla-minilm-two-target/two-target"].results["report"]
+    assert report["overall"]["n"] == 2 and report["policy"]["path"] == (
+        "checkpoints/bi-vla-minilm-two-target"
+    )
+
+
+def a_second_machine_with_only_the_records_runs_nothing(out: Path, tmp_path: Path) -> None:
+    copied = tmp_path / "clone" / "records"
+    shutil.copytree(out / "records", copied)
+    second_out, flags = tmp_path / "two", ("--records", str(copied))
+    second, _ = reproduce(second_out, *flags, "--results", str(tmp_path / "again.md"))
+    assert second.returncode == 0, second.stderr[-4000:]
+    assert second.stderr.count(": reused (record at") == STAGES_DONE
+    assert "training" not in second.stderr and "bivla collect" not in second.stderr
+    assert not (second_out / "checkpoints").exists()
+    status, _ = reproduce(second_out, *flags, "--status", "--json")
+    assert status.returncode == 0, status.stderr[-4000:]
+    data = json.loads(status.stdout)
+    assert (data["done"], data["left"]) == (STAGES_DONE, 0)
+    page, _ = reproduce(second_out, *flags, "--report", "--results", str(tmp_path / "report.md"))
+    assert page.returncode == 0, page.stderr[-4000:]
+    again, report = (tmp_path / "again.md").read_text(), (tmp_path / "report.md").read_text()
+    assert again == report and f"**{STAGES_DONE} of 23 stages done**" in report
