@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from services.simulator import gl
+
 EPISODE_S = 8.0
 """Sim seconds per benchmark episode (the stub holds; an episode ends by the time limit)."""
 
@@ -137,5 +139,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     print(json.dumps(time_ticks(max(1, args.ticks), max(1, args.joints_every)), indent=2))
     return 0
