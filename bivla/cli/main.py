@@ -15,7 +15,7 @@ import sys
 from collections.abc import Sequence
 
 from bivla import __version__
-from bivla.cli.plugins import register_group
+from bivla.cli.plugins import register_group, run_process_setup
 from bivla.cli.standalone import LOG_FORMAT
 from bivla.errors import BivlaError
 
@@ -36,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    run_process_setup()  # before the command modules (and what they import) are loaded
     try:
         parser = build_parser()
     except BivlaError as exc:  # no commands registered: say how to install them

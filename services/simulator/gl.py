@@ -2,13 +2,15 @@
 
 MuJoCo reads ``MUJOCO_GL`` once, at ``import mujoco``, and picks its GL context type then.
 Importing :mod:`services.simulator` changes nothing; a process that renders calls
-:func:`configure` first: the ``bivla`` commands that render (``robot``, ``eval``, ``collect``,
-``sim``, ``probe``, ``reproduce``, ``replay-policy``, ``bench robot``, ``bench chunk``,
-``bench eval``), the evaluation worker and the camera streamer mains, and gymnasium's entry
-point (:mod:`services.controller.robot.gym_entry`). Child processes inherit the choice through
-the environment. :class:`~services.simulator.cameras.Cameras` calls it again (for
-``LP_NUM_THREADS``, read when Mesa creates its first context) and names the backend MuJoCo
-actually loaded when a renderer cannot be made.
+:func:`configure` first. ``bivla`` calls it for every command before it loads any command module
+(the ``bivla.process_setup`` entry point, see :mod:`bivla.cli.plugins`). The processes started
+without ``bivla`` call it in their mains: the evaluation worker, the camera streamer, the
+services' ``python -m`` mains that render, and gymnasium's entry point
+(:mod:`services.controller.robot.gym_entry`); the rendering commands' functions call it too.
+Child processes inherit the choice through the environment.
+:class:`~services.simulator.cameras.Cameras` calls it again (for ``LP_NUM_THREADS``, read when
+Mesa creates its first context) and names the backend MuJoCo actually loaded when a renderer
+cannot be made.
 
 Rendering on these CPU machines goes through EGL (Mesa, device platform). Where no EGL library
 is installed but OSMesa is, OSMesa is used instead. A ``MUJOCO_GL`` set by the user is left

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -113,3 +114,19 @@ def test_a_service_main_error_is_one_line(capsys: pytest.CaptureFixture[str]) ->
     assert run_main("python -m services.x", "x", "", add, fail, argv=["--seed", "3"]) == 2
     assert capsys.readouterr().err == "x: error: seed: 3 is not allowed\n"
     assert run_main("python -m services.x", "x", "", add, lambda args: None, argv=[]) == 0
+
+
+def test_bivla_picks_mujocos_gl_backend_before_it_loads_the_commands() -> None:
+    """``bivla.process_setup`` runs first, so a command that renders works even when it does not
+    call ``gl.configure()`` itself (``bench tick`` once did not)."""
+    probe = (
+        "import os\nfrom bivla.cli.main import main\n"
+        "try:\n    main(['--version'])\nexcept SystemExit:\n    pass\n"
+        "print(os.environ.get('MUJOCO_GL'))"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    result = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, env=env
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split()[-1] in ("egl", "osmesa")
