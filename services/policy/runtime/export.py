@@ -99,8 +99,15 @@ def example_inputs(config: PolicyConfig, batch: int = 1, seed: int = 0) -> list[
     return inputs
 
 
+TELEMETRY_OPTOUT: Final = "OPENVINO_TELEMETRY_OPTOUT"
+"""Set to ``1`` (unless the user set it) before ``import openvino``: that import sends a usage
+event to Google Analytics from a thread of its own, and nothing here may use the network."""
+
+
 def import_openvino() -> Any:
-    """The ``openvino`` module, or an ExportError that says how to get it."""
+    """The ``openvino`` module (its telemetry off: :data:`TELEMETRY_OPTOUT`), or an
+    ExportError that says how to get it."""
+    os.environ.setdefault(TELEMETRY_OPTOUT, "1")
     try:
         import openvino
     except ImportError as exc:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import logging
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -33,8 +35,10 @@ from services.policy.runtime.export import (
     check_manifest,
     config_digest,
     default_cache_root,
+    import_openvino,
 )
 
+ROOT = Path(__file__).resolve().parents[3]
 STATS = NormStats(np.zeros(15), np.ones(15), np.linspace(-1, 1, 15), np.full(15, 0.5))
 
 
@@ -222,9 +226,24 @@ def test_an_unwritable_cache_falls_back_to_torch(
 
 
 def _has_native_bf16() -> bool:
-    import openvino
-
+    openvino = import_openvino()
     return "BF16" in openvino.Core().get_property("CPU", "OPTIMIZATION_CAPABILITIES")
+
+
+def test_importing_openvino_sends_no_telemetry() -> None:
+    # ``import openvino`` queues a usage event for Google Analytics on a sender thread unless
+    # opted out; a fresh process, so that no earlier import hides it
+    probe = (
+        "import os, threading\n"
+        "os.environ.pop('OPENVINO_TELEMETRY_OPTOUT', None)\n"
+        "from services.policy.runtime.export import import_openvino\n"
+        "import_openvino()\n"
+        "names = [t.name for t in threading.enumerate()]\n"
+        "print(os.environ['OPENVINO_TELEMETRY_OPTOUT'], 'telemetry' in ' '.join(names))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         cwd=ROOT, timeout=120, check=True)  # fmt: skip
+    assert out.stdout.split() == ["1", "False"], out.stderr
 
 
 @pytest.mark.skipif(not _has_native_bf16(), reason="this CPU has no native bf16")
@@ -242,8 +261,7 @@ def test_bf16_runs_the_same_export_close_to_torch(tmp_path: Path, cache: Path) -
 def test_without_native_bf16_it_is_refused_and_auto_runs_float32(
     monkeypatch, tmp_path: Path, cache: Path
 ) -> None:
-    import openvino
-
+    openvino = import_openvino()
     real = openvino.Core.get_property
 
     def no_bf16(core, device, name):
