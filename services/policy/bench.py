@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from services.policy.runtime.names import RUNTIMES
-from services.policy.training.config import PRECISIONS
+from services.policy.training.config import PRECISIONS, TrainConfig
 
 
 def register(targets: argparse._SubParsersAction) -> None:
@@ -43,6 +43,12 @@ def register(targets: argparse._SubParsersAction) -> None:
                    help="training samples/s side by side for these frozen_blocks values, "
                    "each with an optional autocast precision P (bf16, f32; default auto); "
                    "the first is the ratios' base, e.g. 0,15,15:bf16")  # fmt: skip
+    p.add_argument("--frozen-blocks", type=int, default=None, metavar="N",
+                   help="frozen_blocks of training_cpu and the profile (default: bivla "
+                   "train's, so that training_cpu is the default recipe as it trains)")  # fmt: skip
+    p.add_argument("--precision", choices=PRECISIONS, default=TrainConfig.precision,
+                   help="autocast of training_cpu and the profile (default: bivla "
+                   "train's)")  # fmt: skip
     p.add_argument("--profile", action="store_true",
                    help="also time a training step's parts (training_profile)")  # fmt: skip
     p.add_argument("--profile-steps", type=int, default=5, help="timed steps of the profile")
@@ -166,7 +172,6 @@ def training_rate(
     from services.policy.data.synthetic import SyntheticDabi
     from services.policy.modeling.act import BiVLAModel
     from services.policy.processing import compute_stats
-    from services.policy.training.config import TrainConfig
     from services.policy.training.loop import _step, autocast_dtype, feature_cache, make_optimizer
 
     data = SyntheticDabi(batch_size, config.chunk_size, config.image_size)
@@ -252,35 +257,52 @@ def measure(args: argparse.Namespace, checkpoint: Path) -> dict[str, Any]:
     report["speedup_vs_eager"] = (
         report["eager"]["predict_ms_median"] / report["inference_batch1"]["predict_ms_median"]
     )
+    recipe = training_recipe(config, args.frozen_blocks)
     if args.train_steps > 0:
         key = "training_cpu" if args.device == "cpu" else f"training_{args.device}"
-        report[key] = training_rate(config, args.train_steps, args.batch_size, args.device)
+        report[key] = training_rate(recipe, args.train_steps, args.batch_size, args.device,
+                                    args.precision)  # fmt: skip
     if args.compare_frozen:
         report["training_frozen_blocks"] = training_comparison(
             config, args.compare_frozen, max(1, args.train_steps), args.batch_size
         )
     if args.profile:
         report["training_profile"] = training_profile(
-            config, args.profile_steps, args.batch_size, args.dataset
+            recipe, args.profile_steps, args.batch_size, args.dataset, args.precision
         )
     return report
 
 
+def training_recipe(config: Any, frozen_blocks: int | None) -> Any:
+    """``config`` with the ``frozen_blocks`` that training is measured with: ``bivla train``'s
+    default when ``None`` (the measured checkpoint's own may differ, e.g. the shipped one)."""
+    import dataclasses
+
+    from services.policy.configuration import PolicyConfig
+
+    blocks = PolicyConfig.frozen_blocks if frozen_blocks is None else frozen_blocks
+    return dataclasses.replace(config, frozen_blocks=blocks)
+
+
 def training_profile(
-    config: Any, steps: int, batch_size: int, datasets: list[Path]
+    config: Any, steps: int, batch_size: int, datasets: list[Path], precision: str = "auto"
 ) -> dict[str, Any]:
     """:func:`services.policy.training.profile.profile_steps` on synthetic samples and, given
-    ``datasets``, on those recorded datasets (random embeddings: a run embeds once)."""
+    ``datasets``, on those recorded datasets (random embeddings: a run embeds once), with the
+    per-frame feature cache and the autocast of ``bivla train --precision PRECISION``."""
     from services.policy.data.synthetic import SyntheticDabi
 
     synthetic = SyntheticDabi(64, config.chunk_size, config.image_size)
-    profiles: dict[str, Any] = {"synthetic": _profile(config, synthetic, steps, batch_size)}
+    profiles: dict[str, Any] = {
+        "frozen_blocks": config.frozen_blocks, "precision": precision,
+        "synthetic": _profile(config, synthetic, steps, batch_size, precision),
+    }  # fmt: skip
     if datasets:
         from services.policy.data.dabi import DabiDataset
 
         real = DabiDataset(datasets, config.chunk_size, tuple(config.image_size), range(10))
         profiles["dataset"] = {"folders": [str(d) for d in datasets], "samples": len(real),
-                               **_profile(config, real, steps, batch_size)}  # fmt: skip
+                               **_profile(config, real, steps, batch_size, precision)}  # fmt: skip
     return profiles
 
 
@@ -290,11 +312,14 @@ def _random_embeddings(tasks: list[str], dim: int) -> dict[str, np.ndarray]:
     return dict(zip(tasks, vectors, strict=True))
 
 
-def _profile(config: Any, dataset: Any, steps: int, batch_size: int) -> dict[str, float]:
+def _profile(
+    config: Any, dataset: Any, steps: int, batch_size: int, precision: str
+) -> dict[str, float]:
+    import torch
+
     from services.policy.modeling.act import BiVLAModel
     from services.policy.processing import compute_stats
-    from services.policy.training.config import TrainConfig
-    from services.policy.training.loop import make_optimizer
+    from services.policy.training.loop import autocast_dtype, feature_cache, make_optimizer
     from services.policy.training.profile import profile_steps, random_fetch
 
     fetch = random_fetch(dataset, batch_size)
@@ -302,5 +327,8 @@ def _profile(config: Any, dataset: Any, steps: int, batch_size: int) -> dict[str
     tasks = getattr(dataset, "tasks", None) or sorted({e.task for e in dataset.episodes})
     emb = _random_embeddings(tasks, config.text_dim) if config.text_dim else None
     model = BiVLAModel(config)
-    train = TrainConfig(batch_size=batch_size)
-    return profile_steps(model, make_optimizer(model, train), fetch, stats, emb, train, steps)
+    train = TrainConfig(batch_size=batch_size, precision=precision)
+    optimizer, cache = make_optimizer(model, train), feature_cache(model, train)
+    dtype = autocast_dtype(precision, torch.device("cpu"))
+    return profile_steps(model, optimizer, fetch, stats, emb, train, steps, cache=cache,
+                         dtype=dtype)  # fmt: skip

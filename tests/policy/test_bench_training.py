@@ -5,7 +5,8 @@ import argparse
 import pytest
 from policy_helpers import tiny_config
 
-from services.policy.bench import _variants, training_comparison
+from services.policy.bench import _variants, training_comparison, training_profile, training_recipe
+from services.policy.configuration import PolicyConfig
 
 
 def test_variants_parse_blocks_and_optional_precision() -> None:
@@ -25,3 +26,22 @@ def test_comparison_runs_each_variant_with_its_precision() -> None:
     assert report["0"]["autocast"] == "float32" and report["2:bf16"]["autocast"] == "bfloat16"
     assert report["2:bf16"]["frozen_blocks"] == 2
     assert report["0"]["ratio"] == pytest.approx(1.0)
+
+
+def test_training_is_measured_with_the_train_defaults_unless_told() -> None:
+    shipped_like = tiny_config(frozen_blocks=3)
+    assert training_recipe(shipped_like, None).frozen_blocks == PolicyConfig.frozen_blocks
+    assert training_recipe(shipped_like, 2).frozen_blocks == 2
+    assert training_recipe(shipped_like, 2).dim_model == shipped_like.dim_model
+
+
+def test_the_profile_runs_the_recipe_with_its_cache_and_autocast() -> None:
+    report = training_profile(tiny_config(frozen_blocks=2), 2, 2, [], "bf16")
+    assert report["frozen_blocks"] == 2 and report["precision"] == "bf16"
+    steps = report["synthetic"]
+    assert steps["features"] > 0  # the cache's lookup is a part of its own
+    parts = ["data", "batch", "features", "forward", "loss", "backward", "optimizer"]
+    assert sum(steps[k] for k in parts) == pytest.approx(steps["total"], rel=0.05)
+    assert steps["forward.backbone"] > 0 and steps["backward.backbone"] > 0
+    plain = training_profile(tiny_config(), 2, 2, [], "auto")["synthetic"]
+    assert "features" not in plain

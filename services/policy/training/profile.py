@@ -6,12 +6,15 @@ median over the timed steps): ``data`` (fetching and decoding the batch's sample
 of each top-level part of the model (``backbone`` (FiLM modulation included), ``film`` (the
 generator of gamma/beta), ``image_proj``, ``cvae_encoder``, ``transformer_encoder``,
 ``transformer_decoder``; the glue between them is ``forward.other`` / ``backward.other``),
-``loss`` and ``optimizer`` (gradient clipping and the AdamW step). Module times come from
-forward and backward hooks; a hook costs a few microseconds, so ``total`` is a little above an
-unhooked step. A module's backward hook fires only when its inputs need a gradient, so the
-profiled batch's inputs are marked as needing one (their gradients, e.g. of the images, cost a
-little extra); the FiLM generator returns a list, which backward hooks cannot follow: its
-backward (one linear map) is in ``backward.other``.
+``loss`` and ``optimizer`` (gradient clipping and the AdamW step). With a per-frame feature
+cache (``frozen_blocks`` > 0, as ``bivla train`` runs it) ``features`` is its lookup (and the
+lower trunk of the frames it has not met yet), and the backbone's parts are the upper trunk
+only; with a bf16 ``dtype`` the forward pass runs under autocast, as in training. Module times
+come from forward and backward hooks; a hook costs a few microseconds, so ``total`` is a
+little above an unhooked step. A module's backward hook fires only when its inputs need a
+gradient, so the profiled batch's inputs are marked as needing one (their gradients, e.g. of
+the images, cost a little extra); the FiLM generator returns a list, which backward hooks
+cannot follow: its backward (one linear map) is in ``backward.other``.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import time
 from collections import defaultdict
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -31,6 +35,7 @@ from services.policy.modeling.act import BiVLAModel, act_loss
 from services.policy.processing import NormStats
 from services.policy.training.augmentation import drop_state, perturb_state, shift_images
 from services.policy.training.config import TrainConfig
+from services.policy.training.feature_cache import LowerFeatureCache
 
 NO_BACKWARD_HOOK = frozenset({"film"})
 PART_MODULES: Mapping[str, str] = {
@@ -97,18 +102,28 @@ def profile_steps(
     embeddings: Mapping[str, np.ndarray] | None,
     train: TrainConfig,
     steps: int,
+    *,
+    cache: LowerFeatureCache | None = None,
+    dtype: torch.dtype | None = None,
 ) -> dict[str, float]:
     """Median ms per part over ``steps`` steps (after one untimed); ``fetch(step)`` gives the
-    step's samples. Also ``total`` and ``samples_per_s`` (of the median step)."""
+    step's samples. Also ``total`` and ``samples_per_s`` (of the median step).
+
+    Args:
+        cache: the per-frame cache of a model with frozen lower blocks
+            (:func:`~services.policy.training.loop.feature_cache`), ``None`` without one.
+        dtype: the forward pass's autocast dtype (``None``: float32).
+    """
     modules = {n: getattr(model, a) for n, a in PART_MODULES.items() if getattr(model, a, None)}
     timer, rows = PartTimer(modules), []
+    passes = _Passes(model, optimizer, stats, embeddings, train, timer, cache, dtype)
     model.train()
     try:
         for step in range(steps + 1):
             start = time.perf_counter()
             samples = fetch(step)
             data_s = time.perf_counter() - start
-            row = _one_step(model, optimizer, samples, stats, embeddings, train, timer)
+            row = passes.step(samples)
             row["data"], row["total"] = data_s, row["total"] + data_s
             if step:
                 rows.append(row)
@@ -120,35 +135,57 @@ def profile_steps(
     return report
 
 
-def _one_step(
-    model: BiVLAModel, optimizer: torch.optim.Optimizer, samples: Sequence[Mapping[str, Any]],
-    stats: NormStats, embeddings: Mapping[str, np.ndarray] | None, train: TrainConfig,
-    timer: PartTimer,
-) -> dict[str, float]:  # fmt: skip
+@dataclass
+class _Passes:
     """One training step as the loop runs it, its parts timed (s)."""
-    row: dict[str, float] = {}
-    start = time.perf_counter()
-    with _timed(row, "batch"):
-        batch = collate(samples, model.config, stats, embeddings, torch.device("cpu"))
-        batch = perturb_state(batch, train.state_noise)
-        batch = drop_state(batch, train.state_dropout)
-        batch = shift_images(batch, train.image_shift)
-    for tensor in (batch.state, batch.images, batch.text, batch.actions):
-        if tensor is not None:
-            tensor.requires_grad_(True)  # so that every part's backward hook fires (doc)
-    with _timed(row, "forward"):
-        pred, dist = model(batch)
-    with _timed(row, "loss"):
-        losses = act_loss(pred, batch, dist, model.config.kl_weight)
-    optimizer.zero_grad(set_to_none=True)
-    with _timed(row, "backward"):
-        losses["loss"].backward()
-    with _timed(row, "optimizer"):
-        if train.grad_clip > 0:
-            torch.nn.utils.clip_grad_norm_(model.parameters(), train.grad_clip)
-        optimizer.step()
-    row["total"] = time.perf_counter() - start
-    parts = timer.take()
+
+    model: BiVLAModel
+    optimizer: torch.optim.Optimizer
+    stats: NormStats
+    embeddings: Mapping[str, np.ndarray] | None
+    train: TrainConfig
+    timer: PartTimer
+    cache: LowerFeatureCache | None
+    dtype: torch.dtype | None
+
+    def step(self, samples: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+        row: dict[str, float] = {}
+        start = time.perf_counter()
+        with _timed(row, "batch"):
+            batch = self._batch(samples)
+        if self.cache is not None:
+            with _timed(row, "features"):
+                batch.features = self.cache.features(samples, batch.images)
+        for tensor in (batch.state, batch.images, batch.features, batch.text, batch.actions):
+            if tensor is not None and tensor.is_floating_point():
+                tensor.requires_grad_(True)  # so that every part's backward hook fires (doc)
+        model, device = self.model, batch.state.device.type
+        with _timed(row, "forward"):
+            with torch.autocast(device, self.dtype or torch.bfloat16, enabled=bool(self.dtype)):
+                pred, dist = model(batch)
+        with _timed(row, "loss"):
+            dist = None if dist is None else (dist[0].float(), dist[1].float())
+            losses = act_loss(pred.float(), batch, dist, model.config.kl_weight)
+        self.optimizer.zero_grad(set_to_none=True)
+        with _timed(row, "backward"):
+            losses["loss"].backward()
+        with _timed(row, "optimizer"):
+            if self.train.grad_clip > 0:
+                torch.nn.utils.clip_grad_norm_(model.parameters(), self.train.grad_clip)
+            self.optimizer.step()
+        row["total"] = time.perf_counter() - start
+        return _with_parts(row, self.timer.take())
+
+    def _batch(self, samples: Sequence[Mapping[str, Any]]) -> Any:
+        batch = collate(samples, self.model.config, self.stats, self.embeddings,
+                        torch.device("cpu"))  # fmt: skip
+        batch = perturb_state(batch, self.train.state_noise)
+        batch = drop_state(batch, self.train.state_dropout)
+        return shift_images(batch, self.train.image_shift)
+
+
+def _with_parts(row: dict[str, float], parts: dict[str, float]) -> dict[str, float]:
+    """``row`` with the module times and each pass's ``other`` (its glue)."""
     for phase in ("forward", "backward"):
         inner = sum(v for k, v in parts.items() if k.startswith(f"{phase}."))
         row[f"{phase}.other"] = row[phase] - inner
