@@ -24,6 +24,7 @@ def _offline_caches(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytes
     monkeypatch.setenv("HF_HOME", str(cache / "hf"))
     monkeypatch.setenv("TORCH_HOME", str(cache / "torch"))
     monkeypatch.setenv("BIVLA_POLICY_CACHE", str(cache / "policy"))  # shared by the session
+    monkeypatch.setenv("BIVLA_EMBEDDING_CACHE", str(cache / "embeddings"))
     monkeypatch.setenv("HF_HUB_OFFLINE", "1")
     monkeypatch.setenv("TRANSFORMERS_OFFLINE", "1")
 

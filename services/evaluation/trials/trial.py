@@ -235,22 +235,36 @@ class LocalPolicyLink:
 
 _ENCODERS: dict[str, Any] = {}
 """Text encoders loaded in this process, by name (loading one takes seconds)."""
+_EMBEDDINGS: dict[tuple[str, str], np.ndarray] = {}
+"""(encoder, text) -> embedding, resolved once per process."""
 _ENCODERS_LOCK = threading.Lock()
 
 
 def embed(encoder: str, text: str) -> np.ndarray:
-    """The ``(D,)`` float32 embedding of ``text`` by ``encoder``, as the language service gives.
+    """The ``(D,)`` float32 embedding of ``text`` by ``encoder``, as the language service gives:
+    from the embeddings stored on disk (:mod:`services.language.stored`) when known there, so a
+    worker loads the encoder only for a new instruction.
 
     Raises:
         services.language.errors.MissingWeightsError / UnknownEncoderError: no such encoder
             or no weights for it on this machine.
     """
-    with _ENCODERS_LOCK:  # trial slots share them (services.evaluation.trials.batch)
-        if encoder not in _ENCODERS:
-            from services.language.encoders import create_encoder
+    from services.language.stored import embed_stored
 
-            _ENCODERS[encoder] = create_encoder(encoder)
-        return np.asarray(_ENCODERS[encoder].encode([text])[0], dtype=np.float32)
+    with _ENCODERS_LOCK:  # trial slots share them (services.evaluation.trials.batch)
+        if (encoder, text) not in _EMBEDDINGS:
+            vector = embed_stored(encoder, [text], lambda: _encoder(encoder))[0].copy()
+            vector.flags.writeable = False  # shared by every trial of this process
+            _EMBEDDINGS[encoder, text] = vector
+        return _EMBEDDINGS[encoder, text]
+
+
+def _encoder(name: str) -> Any:
+    if name not in _ENCODERS:
+        from services.language.encoders import create_encoder
+
+        _ENCODERS[name] = create_encoder(name)
+    return _ENCODERS[name]
 
 
 EXECUTOR_FIELDS: Final = ("requery_s", "ensemble", "ensemble_m", "latency_factor")
