@@ -23,6 +23,7 @@ normalised, z = 0. Choosing one (:func:`open_runtime`; names in
 from __future__ import annotations
 
 import logging
+import os
 import threading
 from pathlib import Path
 from typing import Any, Final, Protocol
@@ -53,6 +54,8 @@ EQUIVALENCE_TOL: Final = 1e-4
 BF16_TOL: Final = 0.1
 """Largest |difference| for the bfloat16 run (measured ~0.02 on the shipped weights; other
 weights differ by O(1))."""
+COMPILED_CACHE: Final = "compiled"
+"""Folder of an export that holds OpenVINO's compiled models (``CACHE_DIR``)."""
 PRECISIONS: Final = {"openvino": "f32", "openvino-bf16": "bf16"}
 """OpenVINO runtime name -> its ``INFERENCE_PRECISION_HINT``."""
 
@@ -118,13 +121,23 @@ class OpenVinoRuntime:
                 model = self._model.clone()
                 model.reshape({p.get_any_name(): [batch, *list(p.get_partial_shape())[1:]]
                                for p in model.inputs})  # fmt: skip
-                _COMPILED[key] = self._ov.Core().compile_model(model, "CPU", {
-                    "INFERENCE_NUM_THREADS": self.threads, "PERFORMANCE_HINT": "LATENCY",
-                    "INFERENCE_PRECISION_HINT": self.precision,
-                })  # fmt: skip
+                _COMPILED[key] = self._ov.Core().compile_model(model, "CPU", self._settings())
             if batch not in self._requests:  # one request per runtime: its own output buffer
                 self._requests[batch] = _COMPILED[key].create_infer_request()
             return self._requests[batch]
+
+    def _settings(self) -> dict[str, Any]:
+        """The CPU plugin's settings: with OpenVINO's compiled-model cache in the export's
+        :data:`COMPILED_CACHE` folder where it is writable (a compile then takes ~0.4 s of CPU
+        instead of ~1.1 s; each batch size and precision is a blob of ~46 MB for the shipped
+        model; rebuilding the export removes them with it)."""
+        settings: dict[str, Any] = {
+            "INFERENCE_NUM_THREADS": self.threads, "PERFORMANCE_HINT": "LATENCY",
+            "INFERENCE_PRECISION_HINT": self.precision,
+        }  # fmt: skip
+        if os.access(self.folder, os.W_OK):
+            settings["CACHE_DIR"] = str(self.folder / COMPILED_CACHE)
+        return settings
 
     def run(self, state: np.ndarray, images: np.ndarray, text: np.ndarray | None) -> np.ndarray:
         """A batch of any size, run on the model compiled for :func:`compiled_batch` of it: the

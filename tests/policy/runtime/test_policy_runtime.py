@@ -21,6 +21,7 @@ from services.policy.modeling.act import BiVLAModel
 from services.policy.processing import NormStats
 from services.policy.runtime.backends import (
     BF16_TOL,
+    COMPILED_CACHE,
     EQUIVALENCE_TOL,
     OpenVinoRuntime,
     TorchRuntime,
@@ -129,6 +130,21 @@ def test_the_export_is_cached_by_the_weights_hash(tmp_path: Path, own_cache: Pat
     second = Policy.load(folder, runtime="openvino", cache_root=cache)
     assert second.runtime.folder == first.runtime.folder
     assert (second.runtime.folder / "model.xml").stat().st_mtime_ns == stamp  # reused
+
+
+def test_compiled_models_are_cached_in_the_export_and_give_the_same_chunk(
+    tmp_path: Path, own_cache: Path
+) -> None:
+    folder = _checkpoint(tmp_path / "ckpt")
+    policy = Policy.load(folder, runtime="openvino", cache_root=own_cache)
+    compiled = policy.runtime.folder / COMPILED_CACHE
+    assert any(compiled.iterdir())  # the batch-1 model of the load's equivalence check
+    batch = policy.batch(_observation())
+    again = OpenVinoRuntime(policy.runtime.folder)  # a fresh Core: compiled from the blob
+    again._stamp += 1  # not this process's compiled model (keyed by the graph's mtime)
+    text = None if batch.text is None else batch.text.numpy()
+    second = again.run(batch.state.numpy(), batch.images.numpy(), text)
+    assert np.array_equal(policy.predict_normalised(batch).numpy(), second)
 
 
 def test_an_export_of_other_weights_is_refused(tmp_path: Path, cache: Path) -> None:
