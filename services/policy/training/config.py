@@ -8,6 +8,7 @@ fails at once, naming the field and the value. The loop that uses them is :mod:`
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 from services.policy.errors import PolicyConfigError
@@ -119,6 +120,8 @@ class TrainConfig:
             raise PolicyConfigError(f"ema_decay={self.ema_decay}: must be 0 (off) or in (0, 1)")
         if self.keep_every < 0:
             raise PolicyConfigError(f"keep_every={self.keep_every}: must be >= 0 (0: off)")
+        if not re.fullmatch(r"auto|cpu|cuda(:\d+)?", self.device):
+            raise PolicyConfigError(f"device={self.device!r}: must be auto, cpu, cuda or cuda:N")
         if self.precision not in PRECISIONS:
             raise PolicyConfigError(
                 f"precision={self.precision!r}: must be one of {', '.join(PRECISIONS)}"

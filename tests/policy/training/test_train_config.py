@@ -43,3 +43,11 @@ def test_other_out_of_range_settings_are_refused_naming_the_field(field: str, va
 def test_the_default_decay_covers_the_last_quarter_of_the_steps() -> None:
     assert default_lr_decay_steps(5200) == 1300
     TrainConfig(steps=5200, lr_decay_steps=default_lr_decay_steps(5200))  # within range
+
+
+@pytest.mark.parametrize("device", ["gpu", "cuda0", "cpu:1 ", "mps"])
+def test_a_device_that_does_not_exist_is_refused_naming_it(device: str) -> None:
+    with pytest.raises(PolicyConfigError, match=f"device={device!r}"):
+        TrainConfig(device=device)
+    for good in ("auto", "cpu", "cuda", "cuda:1"):
+        assert TrainConfig(device=good).device == good
