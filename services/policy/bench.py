@@ -278,9 +278,9 @@ def training_recipe(config: Any, frozen_blocks: int | None) -> Any:
     default when ``None`` (the measured checkpoint's own may differ, e.g. the shipped one)."""
     import dataclasses
 
-    from services.policy.configuration import PolicyConfig
+    from services.policy.training.cli import frozen_blocks as recipe_blocks
 
-    blocks = PolicyConfig.frozen_blocks if frozen_blocks is None else frozen_blocks
+    blocks = recipe_blocks(frozen_blocks)
     return dataclasses.replace(config, frozen_blocks=blocks)
 
 

@@ -6,7 +6,7 @@ import pytest
 from policy_helpers import tiny_config
 
 from services.policy.bench import _variants, training_comparison, training_profile, training_recipe
-from services.policy.configuration import PolicyConfig
+from services.policy.training.config import RECIPE_FROZEN_BLOCKS
 
 
 def test_variants_parse_blocks_and_optional_precision() -> None:
@@ -21,16 +21,16 @@ def test_bad_variants_name_the_item(text: str) -> None:
 
 
 def test_comparison_runs_each_variant_with_its_precision() -> None:
-    report = training_comparison(tiny_config(), [(0, "auto"), (2, "bf16")], 1, 2)
-    assert list(report) == ["0", "2:bf16"]
-    assert report["0"]["autocast"] == "float32" and report["2:bf16"]["autocast"] == "bfloat16"
+    report = training_comparison(tiny_config(), [(0, "f32"), (2, "bf16")], 1, 2)
+    assert list(report) == ["0:f32", "2:bf16"]
+    assert report["0:f32"]["autocast"] == "float32" and report["2:bf16"]["autocast"] == "bfloat16"
     assert report["2:bf16"]["frozen_blocks"] == 2
-    assert report["0"]["ratio"] == pytest.approx(1.0)
+    assert report["0:f32"]["ratio"] == pytest.approx(1.0)
 
 
 def test_training_is_measured_with_the_train_defaults_unless_told() -> None:
     shipped_like = tiny_config(frozen_blocks=3)
-    assert training_recipe(shipped_like, None).frozen_blocks == PolicyConfig.frozen_blocks
+    assert training_recipe(shipped_like, None).frozen_blocks == RECIPE_FROZEN_BLOCKS
     assert training_recipe(shipped_like, 2).frozen_blocks == 2
     assert training_recipe(shipped_like, 2).dim_model == shipped_like.dim_model
 

@@ -17,12 +17,13 @@ OFFSETS = 10
 
 def policy_config(model: ModelPlan, settings: Settings, text_dim: int) -> Any:
     """The :class:`~services.policy.configuration.PolicyConfig` of ``model``: the defaults of
-    ``bivla train`` with ``settings.model`` on top."""
+    ``bivla train`` (its frozen blocks included) with ``settings.model`` on top."""
     from services.policy.configuration import PolicyConfig
+    from services.policy.training.config import RECIPE_FROZEN_BLOCKS
 
-    return PolicyConfig(
-        variant=model.variant, encoder=model.encoder, text_dim=text_dim, **settings.model
-    )  # type: ignore[arg-type]
+    fields = {"frozen_blocks": RECIPE_FROZEN_BLOCKS, **settings.model}
+    fields.update(variant=model.variant, encoder=model.encoder, text_dim=text_dim)
+    return PolicyConfig(**fields)  # type: ignore[arg-type]
 
 
 def train_command(model: ModelPlan, roots: Sequence[Path], settings: Settings, out: Path) -> str:

@@ -12,7 +12,7 @@ from typing import Any
 
 from services.policy.configuration import VARIANTS, PolicyConfig
 from services.policy.errors import PolicyConfigError
-from services.policy.training.config import PRECISIONS
+from services.policy.training.config import PRECISIONS, RECIPE_FROZEN_BLOCKS
 
 log = logging.getLogger(__name__)
 ENCODER_NAMES = ("minilm", "siglip", "distilbert")
@@ -68,14 +68,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--chunk-size", type=int, default=PolicyConfig.chunk_size)
     p.add_argument("--image-size", type=_size, default=PolicyConfig.image_size, metavar="WxH")
     p.add_argument("--freeze-backbone", action="store_true", help="train FiLM, not the CNN")
-    p.add_argument("--frozen-blocks", type=int, default=PolicyConfig.frozen_blocks, metavar="N",
+    p.add_argument("--frozen-blocks", type=int, default=None, metavar="N",
                    help="the stem and the first N of the 16 backbone blocks keep their "
                    "pretrained weights and no FiLM, their output computed once per frame "
-                   "(0: FiLM in every block, the paper)")  # fmt: skip
+                   f"(default: {RECIPE_FROZEN_BLOCKS} for a new model, the checkpoint's with "
+                   "--init-from; 0: FiLM in every block, the paper)")  # fmt: skip
     p.add_argument("--feature-cache-mb", type=int, default=4096, metavar="MIB",
                    help="memory bound of that per-frame cache (0: off)")  # fmt: skip
     p.add_argument("--precision", choices=PRECISIONS, default="auto",
-                   help="forward-pass autocast (auto: bf16 on CUDA, f32 on CPU)")  # fmt: skip
+                   help="forward-pass autocast (auto: bf16 on CUDA and on CPUs with native "
+                   "bf16, AMX or AVX-512 BF16; else f32)")  # fmt: skip
     p.add_argument("--backbone", default="efficientnet-lite0")
     p.add_argument("--backbone-weights", default=None, help="state dict file (efficientnet-b0)")
     p.add_argument("--offsets", type=int, default=10, help="DABI offsets to use (1..10)")
@@ -119,8 +121,9 @@ def load_init(args: argparse.Namespace) -> Any:
     source = load_checkpoint(args.init_from)
     given = {"variant": args.variant, "chunk_size": args.chunk_size,
              "image_size": tuple(args.image_size), "backbone": args.backbone,
-             "freeze_backbone": args.freeze_backbone,
-             "frozen_blocks": args.frozen_blocks}  # fmt: skip
+             "freeze_backbone": args.freeze_backbone}  # fmt: skip
+    if args.frozen_blocks is not None:
+        given["frozen_blocks"] = args.frozen_blocks
     if source.config.use_language:
         given["encoder"] = args.encoder
     for name, value in given.items():
@@ -132,6 +135,12 @@ def load_init(args: argparse.Namespace) -> Any:
                 f"({args.init_from}); pass {flag} {theirs!r} or leave --init-from out"
             )
     return source
+
+
+def frozen_blocks(given: int | None) -> int:
+    """A new model's ``frozen_blocks``: the flag's, else the recipe's
+    (:data:`~services.policy.training.config.RECIPE_FROZEN_BLOCKS`)."""
+    return RECIPE_FROZEN_BLOCKS if given is None else given
 
 
 def run(args: argparse.Namespace) -> int:
@@ -151,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
     config = PolicyConfig(
         variant=args.variant, encoder=args.encoder, text_dim=dim, image_size=args.image_size,
         chunk_size=args.chunk_size, backbone=args.backbone, backbone_weights=args.backbone_weights,
-        freeze_backbone=args.freeze_backbone, frozen_blocks=args.frozen_blocks,
+        freeze_backbone=args.freeze_backbone, frozen_blocks=frozen_blocks(args.frozen_blocks),
     )  # fmt: skip
     info = {"roots": [str(d) for d in args.dataset], "tasks": tasks, "samples": len(dataset),
             "episodes": len(dataset.episodes)}  # fmt: skip

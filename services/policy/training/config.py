@@ -18,6 +18,11 @@ from services.policy.training.augmentation import (
     MAX_STATE_NOISE,
 )
 
+RECIPE_FROZEN_BLOCKS = 15
+"""``bivla train``'s ``frozen_blocks`` for a new model: all but the last backbone block keep
+their pretrained weights (no FiLM there) and their output is computed once per frame. On 2
+training seeds x 2 tasks x 100 trials it placed more than the paper's FiLM in every block (0),
+at 3x the samples/s (docs/experiments/2026-12-18-frozen15-default.md)."""
 PRECISIONS = ("auto", "bf16", "f32")
 """Training's forward-pass precisions (:attr:`TrainConfig.precision`)."""
 DECAY_SHARE = 0.25
@@ -73,8 +78,9 @@ class TrainConfig:
         feature_cache_mb: memory bound, MiB, of the per-frame cache of the backbone's frozen
             lower trunk (model ``frozen_blocks`` > 0; see :mod:`.feature_cache`;
             0: off). Not used with ``image_shift`` (the images change every step).
-        precision: the forward pass's autocast: ``auto`` (bfloat16 on CUDA, float32 on the
-            CPU), ``bf16`` or ``f32``. The loss and the optimizer are float32 always.
+        precision: the forward pass's autocast: ``auto`` (bfloat16 on CUDA and on a CPU that
+            computes it natively, AMX or AVX-512 BF16; float32 on other CPUs), ``bf16`` or
+            ``f32``. The loss and the optimizer are float32 always.
     """
 
     steps: int = 3000

@@ -142,11 +142,20 @@ def _source_of(out: Path) -> dict[str, Any] | None:
 
 
 def autocast_dtype(precision: str, device: torch.device) -> torch.dtype | None:
-    """The autocast dtype of a run: ``auto`` is bfloat16 on CUDA and float32 (none) on the
-    CPU, where bf16 autocast gained 6 % and was not checked for success."""
-    if precision == "bf16" or (precision == "auto" and device.type == "cuda"):
+    """The autocast dtype of a run: ``auto`` is bfloat16 on CUDA and on a CPU with native
+    bf16 (with the frozen-15 recipe 1.35x the samples/s of float32 here, the same training L1
+    on one seed: docs/experiments/2026-12-18-bf16-training.md), float32 (none) elsewhere, where
+    bf16 is emulated and slower."""
+    native = device.type == "cuda" or (device.type == "cpu" and cpu_has_native_bf16())
+    if precision == "bf16" or (precision == "auto" and native):
         return torch.bfloat16
     return None
+
+
+def cpu_has_native_bf16() -> bool:
+    """Whether this CPU computes bfloat16 matrix products natively (AMX or AVX-512 BF16)."""
+    probes = ("_is_amx_tile_supported", "_is_avx512_bf16_supported")  # torch.cpu, private
+    return any(bool(getattr(torch.cpu, name, lambda: False)()) for name in probes)
 
 
 def _step(

@@ -7,7 +7,9 @@ from pathlib import Path
 import pytest
 
 from bivla.cli.main import build_parser, main
-from services.policy.training.cli import train_config_from
+from services.policy.errors import PolicyConfigError
+from services.policy.training.cli import frozen_blocks, load_init, train_config_from
+from services.policy.training.config import RECIPE_FROZEN_BLOCKS
 
 
 def test_train_parses_the_documented_options(tmp_path: Path) -> None:
@@ -42,6 +44,29 @@ def test_train_augmentation_and_averaging_are_off_unless_told(tmp_path: Path) ->
     assert train_config_from(build_parser().parse_args(base)).keep_every == 0
     told = build_parser().parse_args([*base, "--keep-every", "1000"])
     assert train_config_from(told).keep_every == 1000
+
+
+def test_a_new_model_freezes_the_recipes_blocks_unless_told(tmp_path: Path) -> None:
+    base = ["train", "--dataset", "a", "--out", str(tmp_path)]
+    assert build_parser().parse_args(base).frozen_blocks is None
+    assert frozen_blocks(None) == RECIPE_FROZEN_BLOCKS == 15
+    told = build_parser().parse_args([*base, "--frozen-blocks", "0"])
+    assert frozen_blocks(told.frozen_blocks) == 0
+
+
+def test_init_from_keeps_the_checkpoints_frozen_blocks_unless_told_otherwise(
+    tmp_path: Path,
+) -> None:
+    from policy_helpers import trained_tiny_checkpoint
+
+    source = trained_tiny_checkpoint(tmp_path / "source")  # frozen_blocks 0, as the shipped one
+    base = ["train", "--dataset", str(tmp_path / "none"), "--out", str(tmp_path / "o"),
+            "--init-from", str(source), "--chunk-size", "5", "--image-size", "32x18",
+            "--encoder", "fake"]  # fmt: skip
+    assert load_init(build_parser().parse_args(base)).config.frozen_blocks == 0
+    with pytest.raises(PolicyConfigError, match="--frozen-blocks 15 differs from the --init-from "
+                       "checkpoint's 0"):  # fmt: skip
+        load_init(build_parser().parse_args([*base, "--frozen-blocks", "15"]))
 
 
 def test_an_ema_decay_of_one_is_a_one_line_error(tmp_path: Path, capsys) -> None:

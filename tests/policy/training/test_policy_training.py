@@ -258,12 +258,24 @@ def test_bad_data_and_checkpoints_raise_specific_errors(tmp_path: Path) -> None:
         _fit(tiny_config(), dataset, tmp_path / "once", steps=2)
 
 
-def test_precision_auto_is_bf16_on_cuda_only_and_a_bf16_run_trains(tmp_path: Path) -> None:
-    from services.policy.training.loop import autocast_dtype
+def test_precision_auto_is_bf16_where_native_and_a_bf16_run_trains(
+    tmp_path: Path, monkeypatch
+) -> None:
+    from services.policy.training.loop import autocast_dtype, cpu_has_native_bf16
+
+    for amx in (False, True):  # AVX-512 BF16 absent: AMX decides
+        monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda amx=amx: amx)
+        monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: False)
+        assert cpu_has_native_bf16() is amx
+        expected = torch.bfloat16 if amx else None
+        assert autocast_dtype("auto", torch.device("cpu")) is expected
+    monkeypatch.undo()
 
     cpu, cuda = torch.device("cpu"), torch.device("cuda")
-    assert autocast_dtype("auto", cpu) is None and autocast_dtype("f32", cuda) is None
+    assert autocast_dtype("f32", cuda) is None and autocast_dtype("f32", cpu) is None
     assert autocast_dtype("auto", cuda) is torch.bfloat16 is autocast_dtype("bf16", cpu)
+    native = torch.bfloat16 if cpu_has_native_bf16() else None
+    assert autocast_dtype("auto", cpu) is native  # this machine's CPU decides
     with pytest.raises(PolicyConfigError, match="precision='fp8'"):
         TrainConfig(precision="fp8")
     dataset = SyntheticDabi(size=2, image_size=(32, 18))
