@@ -40,7 +40,9 @@ def test_realtime_timer_paces_at_1khz() -> None:
     stats = timer.stats()
     assert stats.ticks == 300
     assert np.all(timer._late[:300] >= 0.0)
-    assert timer._start[299] - timer._t0 >= 0.299  # tick k is due at t0 + k ms
+    # tick k is due at t0 + k ms; a tick that starts on its deadline differs from it by a
+    # rounding of the monotonic clock's large values (0.29899999... failed once)
+    assert timer._start[299] - timer._t0 >= 0.299 - 1e-9
     assert stats.elapsed == pytest.approx(0.299, rel=0.1)
     assert stats.period_mean == pytest.approx(1e-3, rel=0.1)
 
