@@ -278,7 +278,7 @@ def training_recipe(config: Any, frozen_blocks: int | None) -> Any:
     default when ``None`` (the measured checkpoint's own may differ, e.g. the shipped one)."""
     import dataclasses
 
-    from services.policy.training.cli import frozen_blocks as recipe_blocks
+    from services.policy.training.config import frozen_blocks as recipe_blocks
 
     blocks = recipe_blocks(frozen_blocks)
     return dataclasses.replace(config, frozen_blocks=blocks)

@@ -12,7 +12,7 @@ from typing import Any
 
 from services.policy.configuration import VARIANTS, PolicyConfig
 from services.policy.errors import PolicyConfigError
-from services.policy.training.config import PRECISIONS, RECIPE_FROZEN_BLOCKS
+from services.policy.training.config import PRECISIONS, RECIPE_FROZEN_BLOCKS, frozen_blocks
 
 log = logging.getLogger(__name__)
 ENCODER_NAMES = ("minilm", "siglip", "distilbert")
@@ -135,12 +135,6 @@ def load_init(args: argparse.Namespace) -> Any:
                 f"({args.init_from}); pass {flag} {theirs!r} or leave --init-from out"
             )
     return source
-
-
-def frozen_blocks(given: int | None) -> int:
-    """A new model's ``frozen_blocks``: the flag's, else the recipe's
-    (:data:`~services.policy.training.config.RECIPE_FROZEN_BLOCKS`)."""
-    return RECIPE_FROZEN_BLOCKS if given is None else given
 
 
 def run(args: argparse.Namespace) -> int:

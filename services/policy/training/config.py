@@ -23,6 +23,13 @@ RECIPE_FROZEN_BLOCKS = 15
 their pretrained weights (no FiLM there) and their output is computed once per frame. On 2
 training seeds x 2 tasks x 100 trials it placed more than the paper's FiLM in every block (0),
 at 3x the samples/s (docs/experiments/2026-12-18-frozen15-default.md)."""
+
+
+def frozen_blocks(given: int | None) -> int:
+    """A new model's ``frozen_blocks``: ``given``, else :data:`RECIPE_FROZEN_BLOCKS`."""
+    return RECIPE_FROZEN_BLOCKS if given is None else given
+
+
 PRECISIONS = ("auto", "bf16", "f32")
 """Training's forward-pass precisions (:attr:`TrainConfig.precision`)."""
 DECAY_SHARE = 0.25
