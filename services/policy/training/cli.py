@@ -12,7 +12,13 @@ from typing import Any
 
 from services.policy.configuration import VARIANTS, PolicyConfig
 from services.policy.errors import PolicyConfigError
-from services.policy.training.config import PRECISIONS, RECIPE_FROZEN_BLOCKS, frozen_blocks
+from services.policy.training.config import (
+    PRECISIONS,
+    RECIPE_DECODER_LAYERS,
+    RECIPE_FROZEN_BLOCKS,
+    decoder_layers,
+    frozen_blocks,
+)
 
 log = logging.getLogger(__name__)
 ENCODER_NAMES = ("minilm", "siglip", "distilbert")
@@ -73,6 +79,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "pretrained weights and no FiLM, their output computed once per frame "
                    f"(default: {RECIPE_FROZEN_BLOCKS} for a new model, the checkpoint's with "
                    "--init-from; 0: FiLM in every block, the paper)")  # fmt: skip
+    p.add_argument("--decoder-layers", type=int, default=None, metavar="N",
+                   help="transformer decoder depth (default: "
+                   f"{RECIPE_DECODER_LAYERS} for a new model, the checkpoint's with --init-from; "
+                   "the original ACT code built 7 and used only the first)")  # fmt: skip
     p.add_argument("--feature-cache-mb", type=int, default=4096, metavar="MIB",
                    help="memory bound of that per-frame cache (0: off)")  # fmt: skip
     p.add_argument("--precision", choices=PRECISIONS, default="auto",
@@ -124,12 +134,14 @@ def load_init(args: argparse.Namespace) -> Any:
              "freeze_backbone": args.freeze_backbone}  # fmt: skip
     if args.frozen_blocks is not None:
         given["frozen_blocks"] = args.frozen_blocks
+    if args.decoder_layers is not None:
+        given["n_decoder_layers"] = args.decoder_layers
     if source.config.use_language:
         given["encoder"] = args.encoder
     for name, value in given.items():
         theirs = getattr(source.config, name)
         if value != theirs:
-            flag = "--" + name.replace("_", "-")
+            flag = "--" + name.removeprefix("n_").replace("_", "-")
             raise PolicyConfigError(
                 f"{flag} {value!r} differs from the --init-from checkpoint's {theirs!r} "
                 f"({args.init_from}); pass {flag} {theirs!r} or leave --init-from out"
@@ -155,6 +167,7 @@ def run(args: argparse.Namespace) -> int:
         variant=args.variant, encoder=args.encoder, text_dim=dim, image_size=args.image_size,
         chunk_size=args.chunk_size, backbone=args.backbone, backbone_weights=args.backbone_weights,
         freeze_backbone=args.freeze_backbone, frozen_blocks=frozen_blocks(args.frozen_blocks),
+        n_decoder_layers=decoder_layers(args.decoder_layers),
     )  # fmt: skip
     info = {"roots": [str(d) for d in args.dataset], "tasks": tasks, "samples": len(dataset),
             "episodes": len(dataset.episodes)}  # fmt: skip

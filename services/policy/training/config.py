@@ -25,9 +25,18 @@ training seeds x 2 tasks x 100 trials it placed more than the paper's FiLM in ev
 at 3x the samples/s (docs/experiments/2026-12-18-frozen15-default.md)."""
 
 
+RECIPE_DECODER_LAYERS = 7
+"""``bivla train``'s ``n_decoder_layers`` for a new model (:class:`PolicyConfig`'s default)."""
+
+
 def frozen_blocks(given: int | None) -> int:
     """A new model's ``frozen_blocks``: ``given``, else :data:`RECIPE_FROZEN_BLOCKS`."""
     return RECIPE_FROZEN_BLOCKS if given is None else given
+
+
+def decoder_layers(given: int | None) -> int:
+    """A new model's ``n_decoder_layers``: ``given``, else :data:`RECIPE_DECODER_LAYERS`."""
+    return RECIPE_DECODER_LAYERS if given is None else given
 
 
 PRECISIONS = ("auto", "bf16", "f32")
