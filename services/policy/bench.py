@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -39,13 +40,17 @@ def register(targets: argparse._SubParsersAction) -> None:
     p.add_argument("--runtime", choices=RUNTIMES, default="auto",
                    help="runtime of inference_batch1 (eager is measured too)")  # fmt: skip
     p.add_argument("--freeze-backbone", action="store_true")
-    p.add_argument("--compare-frozen", type=_variants, default=[], metavar="N[:P],...",
+    p.add_argument("--compare-frozen", type=_variants, default=[], metavar="N[:P][:dL],...",
                    help="training samples/s side by side for these frozen_blocks values, "
-                   "each with an optional autocast precision P (bf16, f32; default auto); "
-                   "the first is the ratios' base, e.g. 0,15,15:bf16")  # fmt: skip
+                   "each with an optional autocast precision P (bf16, f32; default auto) and "
+                   "decoder depth L (default bivla train's); the first is the ratios' base, "
+                   "e.g. 0:f32:d7,15")  # fmt: skip
     p.add_argument("--frozen-blocks", type=int, default=None, metavar="N",
                    help="frozen_blocks of training_cpu and the profile (default: bivla "
                    "train's, so that training_cpu is the default recipe as it trains)")  # fmt: skip
+    p.add_argument("--decoder-layers", type=int, default=None, metavar="N",
+                   help="decoder depth of training_cpu and the profile (default: bivla "
+                   "train's)")  # fmt: skip
     p.add_argument("--precision", choices=PRECISIONS, default=TrainConfig.precision,
                    help="autocast of training_cpu and the profile (default: bivla "
                    "train's)")  # fmt: skip
@@ -57,23 +62,49 @@ def register(targets: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-TrainingVariant = tuple[int, str]
-"""``(frozen_blocks, precision)`` of one training-throughput measurement."""
+@dataclass(frozen=True)
+class TrainingVariant:
+    """One training-throughput measurement of ``--compare-frozen``.
+
+    Attributes:
+        frozen_blocks: the model's ``frozen_blocks``. precision: ``bivla train --precision``.
+        decoder_layers: the model's ``n_decoder_layers``; ``None``: ``bivla train``'s default.
+    """
+
+    frozen_blocks: int
+    precision: str = "auto"
+    decoder_layers: int | None = None
+
+    @property
+    def name(self) -> str:
+        """``"N"``, with ``":P"`` unless auto and ``":dL"`` when the depth is given."""
+        name = str(self.frozen_blocks)
+        name += "" if self.precision == "auto" else f":{self.precision}"
+        return name + ("" if self.decoder_layers is None else f":d{self.decoder_layers}")
+
+
+def _variant(item: str) -> TrainingVariant:
+    blocks, *options = item.split(":")
+    precision, layers = "auto", None
+    for option in options:
+        if option in PRECISIONS:
+            precision = option
+        elif option[:1] == "d" and option[1:].isdigit() and int(option[1:]) >= 1:
+            layers = int(option[1:])
+        else:
+            blocks = ""  # refused below
+    if not blocks.strip().isdigit():
+        raise argparse.ArgumentTypeError(
+            f"expected N, N:PRECISION (PRECISION one of {PRECISIONS}) and/or N:dLAYERS (decoder "
+            f"depth), like 0:f32:d7,15,15:d1; got {item!r}"
+        )
+    return TrainingVariant(int(blocks), precision, layers)
 
 
 def _variants(text: str) -> list[TrainingVariant]:
-    """``"0,15,15:bf16"`` -> ``[(0, "auto"), (15, "auto"), (15, "bf16")]``."""
-    variants = []
-    for item in text.split(","):
-        blocks, _, precision = item.partition(":")
-        precision = precision or "auto"
-        if not blocks.strip().isdigit() or precision not in PRECISIONS:
-            raise argparse.ArgumentTypeError(
-                f"expected N or N:PRECISION (PRECISION one of {PRECISIONS}), like 0,15,15:bf16; "
-                f"got {item!r}"
-            )
-        variants.append((int(blocks), precision))
-    return variants
+    """``"0:f32:d7,15,15:bf16"`` -> ``[TrainingVariant(0, "f32", 7), TrainingVariant(15),
+    TrainingVariant(15, "bf16")]``."""
+    return [_variant(item) for item in text.split(",")]
 
 
 def count_parameters(model: Any) -> dict[str, int]:
@@ -197,7 +228,8 @@ def training_rate(
     seconds, cpu = time.perf_counter() - start, time.process_time() - start_cpu
     return {"samples_per_s": steps * batch_size / seconds, "step_s": seconds / steps,
             "samples_per_cpu_s": steps * batch_size / cpu, "batch_size": batch_size,
-            "steps": steps, "frozen_blocks": config.frozen_blocks, "device": device,
+            "steps": steps, "frozen_blocks": config.frozen_blocks,
+            "decoder_layers": config.n_decoder_layers, "device": device,
             "autocast": str(dtype).replace("torch.", "") if dtype else "float32",
             "trainable_parameters": count_parameters(model)["trainable"]}  # fmt: skip
 
@@ -205,23 +237,20 @@ def training_rate(
 def training_comparison(
     config: Any, variants: list[TrainingVariant], steps: int, batch_size: int
 ) -> dict[str, Any]:
-    """:func:`training_rate` of ``config`` for each ``(frozen_blocks, precision)`` in
-    ``variants``, run one after another in this process, interleaved twice (so a slow spell of
-    a shared machine falls on both); keyed ``"N"`` (precision auto) or ``"N:P"``; ``ratio`` is
-    each one's median samples/s over the first's."""
-    import dataclasses
-
-    names = [str(n) if p == "auto" else f"{n}:{p}" for n, p in variants]
-    rates: dict[str, list[float]] = {name: [] for name in names}
+    """:func:`training_rate` of ``config`` for each of ``variants``, run one after another in
+    this process, interleaved twice (so a slow spell of a shared machine falls on both); keyed by
+    :attr:`TrainingVariant.name`; ``ratio`` is each one's median samples/s over the first's."""
+    rates: dict[str, list[float]] = {v.name: [] for v in variants}
     reports: dict[str, dict[str, Any]] = {}
     for _ in range(2):
-        for name, (n, precision) in zip(names, variants, strict=True):
-            reports[name] = training_rate(dataclasses.replace(config, frozen_blocks=n), steps,
-                                          batch_size, precision=precision)  # fmt: skip
-            rates[name].append(reports[name]["samples_per_s"])
-    base = float(np.median(rates[names[0]]))
+        for variant in variants:
+            model = training_recipe(config, variant.frozen_blocks, variant.decoder_layers)
+            report = training_rate(model, steps, batch_size, precision=variant.precision)
+            reports[variant.name] = report
+            rates[variant.name].append(report["samples_per_s"])
+    base = float(np.median(rates[variants[0].name]))
     return {name: {**reports[name], "samples_per_s": float(np.median(rates[name])),
-                   "ratio": float(np.median(rates[name])) / base} for name in names}  # fmt: skip
+                   "ratio": float(np.median(rates[name])) / base} for name in rates}  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -257,7 +286,7 @@ def measure(args: argparse.Namespace, checkpoint: Path) -> dict[str, Any]:
     report["speedup_vs_eager"] = (
         report["eager"]["predict_ms_median"] / report["inference_batch1"]["predict_ms_median"]
     )
-    recipe = training_recipe(config, args.frozen_blocks)
+    recipe = training_recipe(config, args.frozen_blocks, args.decoder_layers)
     if args.train_steps > 0:
         key = "training_cpu" if args.device == "cpu" else f"training_{args.device}"
         report[key] = training_rate(recipe, args.train_steps, args.batch_size, args.device,
@@ -273,15 +302,17 @@ def measure(args: argparse.Namespace, checkpoint: Path) -> dict[str, Any]:
     return report
 
 
-def training_recipe(config: Any, frozen_blocks: int | None) -> Any:
-    """``config`` with the ``frozen_blocks`` that training is measured with: ``bivla train``'s
-    default when ``None`` (the measured checkpoint's own may differ, e.g. the shipped one)."""
+def training_recipe(config: Any, frozen_blocks: int | None, decoder_layers: int | None) -> Any:
+    """``config`` with the ``frozen_blocks`` and ``n_decoder_layers`` that training is measured
+    with: ``bivla train``'s defaults where ``None`` (the measured checkpoint's own may differ,
+    e.g. the shipped one's)."""
     import dataclasses
 
+    from services.policy.training.config import decoder_layers as recipe_layers
     from services.policy.training.config import frozen_blocks as recipe_blocks
 
-    blocks = recipe_blocks(frozen_blocks)
-    return dataclasses.replace(config, frozen_blocks=blocks)
+    return dataclasses.replace(config, frozen_blocks=recipe_blocks(frozen_blocks),
+                               n_decoder_layers=recipe_layers(decoder_layers))  # fmt: skip
 
 
 def training_profile(
@@ -294,7 +325,8 @@ def training_profile(
 
     synthetic = SyntheticDabi(64, config.chunk_size, config.image_size)
     profiles: dict[str, Any] = {
-        "frozen_blocks": config.frozen_blocks, "precision": precision,
+        "frozen_blocks": config.frozen_blocks, "decoder_layers": config.n_decoder_layers,
+        "precision": precision,
         "synthetic": _profile(config, synthetic, steps, batch_size, precision),
     }  # fmt: skip
     if datasets:

@@ -17,11 +17,13 @@ OFFSETS = 10
 
 def policy_config(model: ModelPlan, settings: Settings, text_dim: int) -> Any:
     """The :class:`~services.policy.configuration.PolicyConfig` of ``model``: the defaults of
-    ``bivla train`` (its frozen blocks included) with ``settings.model`` on top."""
+    ``bivla train`` (its frozen blocks and decoder depth included) with ``settings.model`` on
+    top."""
     from services.policy.configuration import PolicyConfig
-    from services.policy.training.config import RECIPE_FROZEN_BLOCKS
+    from services.policy.training.config import decoder_layers, frozen_blocks
 
-    fields = {"frozen_blocks": RECIPE_FROZEN_BLOCKS, **settings.model}
+    recipe = {"frozen_blocks": frozen_blocks(None), "n_decoder_layers": decoder_layers(None)}
+    fields = {**recipe, **settings.model}
     fields.update(variant=model.variant, encoder=model.encoder, text_dim=text_dim)
     return PolicyConfig(**fields)  # type: ignore[arg-type]
 

@@ -19,7 +19,8 @@ from services.evaluation.reproduce.cli import register, settings_from
 from services.evaluation.reproduce.manifest import Manifest, ManifestError
 from services.evaluation.reproduce.plan import Settings, datasets, models, quick_settings
 from services.evaluation.reproduce.stages import Options, Reproduction, weights_missing
-from services.evaluation.reproduce.training import train_command
+from services.evaluation.reproduce.training import policy_config, train_command
+from services.policy.training.config import decoder_layers, frozen_blocks
 
 
 def fake_siglip_cache(hf_home: Path) -> None:
@@ -85,6 +86,15 @@ def test_training_threads_reach_the_train_command(tmp_path: Path) -> None:
     command = train_command(model, [tmp_path / "data"], settings, tmp_path / "out")
     assert "--steps 5200" in command and command.endswith("--threads 2")
     assert Settings().threads == 1
+
+
+def test_models_are_built_as_bivla_train_builds_a_new_one() -> None:
+    settings = Settings()
+    model = next(m for m in models(settings, siglip=False) if m.variant == "bi-vla")
+    config = policy_config(model, settings, 384)
+    assert config.frozen_blocks == frozen_blocks(None)
+    assert config.n_decoder_layers == decoder_layers(None)
+    assert (config.variant, config.encoder, config.text_dim) == ("bi-vla", model.encoder, 384)
 
 
 def reproduce_args(flags: list[str]) -> argparse.Namespace:

@@ -8,8 +8,13 @@ import pytest
 
 from bivla.cli.main import build_parser, main
 from services.policy.errors import PolicyConfigError
-from services.policy.training.cli import frozen_blocks, load_init, train_config_from
-from services.policy.training.config import RECIPE_FROZEN_BLOCKS
+from services.policy.training.cli import load_init, train_config_from
+from services.policy.training.config import (
+    RECIPE_DECODER_LAYERS,
+    RECIPE_FROZEN_BLOCKS,
+    decoder_layers,
+    frozen_blocks,
+)
 
 
 def test_train_parses_the_documented_options(tmp_path: Path) -> None:
@@ -54,6 +59,14 @@ def test_a_new_model_freezes_the_recipes_blocks_unless_told(tmp_path: Path) -> N
     assert frozen_blocks(told.frozen_blocks) == 0
 
 
+def test_a_new_model_takes_the_recipes_decoder_depth_unless_told(tmp_path: Path) -> None:
+    base = ["train", "--dataset", "a", "--out", str(tmp_path)]
+    assert build_parser().parse_args(base).decoder_layers is None
+    assert decoder_layers(None) == RECIPE_DECODER_LAYERS
+    told = build_parser().parse_args([*base, "--decoder-layers", "1"])
+    assert decoder_layers(told.decoder_layers) == 1
+
+
 def test_init_from_keeps_the_checkpoints_frozen_blocks_unless_told_otherwise(
     tmp_path: Path,
 ) -> None:
@@ -67,6 +80,10 @@ def test_init_from_keeps_the_checkpoints_frozen_blocks_unless_told_otherwise(
     with pytest.raises(PolicyConfigError, match="--frozen-blocks 15 differs from the --init-from "
                        "checkpoint's 0"):  # fmt: skip
         load_init(build_parser().parse_args([*base, "--frozen-blocks", "15"]))
+    assert load_init(build_parser().parse_args(base)).config.n_decoder_layers == 2
+    with pytest.raises(PolicyConfigError, match="--decoder-layers 1 differs from the --init-from "
+                       "checkpoint's 2"):  # fmt: skip
+        load_init(build_parser().parse_args([*base, "--decoder-layers", "1"]))
 
 
 def test_an_ema_decay_of_one_is_a_one_line_error(tmp_path: Path, capsys) -> None:
