@@ -136,8 +136,13 @@ def load_training_state(folder: Path, optimizer: torch.optim.Optimizer) -> int:
     for key, value in data["scalars"].items():
         pid, name = key.split(".", 1)
         state.setdefault(int(pid), {})[name] = value
+    # The saved groups bring back the rates and the decay; how the update is computed (fused,
+    # foreach) is this run's, so a state saved by the per-tensor loop resumes in the fused kernel.
+    groups = [dict(saved) for saved in data["param_groups"]]
+    for saved, ours in zip(groups, optimizer.param_groups, strict=False):
+        saved.update({k: ours[k] for k in ("fused", "foreach") if k in ours})
     try:
-        optimizer.load_state_dict({"state": state, "param_groups": data["param_groups"]})
+        optimizer.load_state_dict({"state": state, "param_groups": groups})
     except (ValueError, KeyError) as exc:
         raise CheckpointError(f"{folder}: optimizer state does not fit this model: {exc}") from exc
     torch.set_rng_state(tensors["rng.torch"])

@@ -78,14 +78,16 @@ def backbone_weights(config: PolicyConfig) -> str | None:
 
 
 def make_optimizer(model: BiVLAModel, train: TrainConfig) -> torch.optim.Optimizer:
-    """AdamW with a smaller learning rate for the backbone's convolutions."""
+    """AdamW with a smaller learning rate for the backbone's convolutions, in torch's fused
+    kernel: the same update as the per-tensor loop, 3.5x faster on the CPU for the frozen-15
+    model's 10 M trainable parameters (docs/experiments/2026-12-18-fused-adamw.md)."""
     backbone = [p for p in model.backbone.parameters() if p.requires_grad]
     ids = {id(p) for p in model.backbone.parameters()}
     rest = [p for p in model.parameters() if p.requires_grad and id(p) not in ids]
     groups = [{"params": rest, "lr": train.lr}]
     if backbone:
         groups.append({"params": backbone, "lr": train.lr_backbone})
-    return torch.optim.AdamW(groups, lr=train.lr, weight_decay=train.weight_decay)
+    return torch.optim.AdamW(groups, lr=train.lr, weight_decay=train.weight_decay, fused=True)
 
 
 def set_learning_rates(optimizer: torch.optim.Optimizer, train: TrainConfig, step: int) -> float:
