@@ -20,8 +20,10 @@ from services.evaluation.reproduce.records import StageRecord
 
 COLLECT_S_PER_DEMO: Final = 6.0
 """Wall s per demonstration (70 s for 12 on 2026-12-15), services' start-up included."""
-TRAIN_SAMPLES_PER_S: Final = 13.1
-"""Training samples per wall s at 2 torch threads (Bi-VLA, 5200 x 8 in 51 min); half at 1."""
+TRAIN_SAMPLES_PER_S: Final = {1: 23.9, 2: 25.6}
+"""Training samples per wall s of ``bivla train``'s default (frozen 15, bf16, fused AdamW) by
+torch threads: at 2, a whole 3000-step run on 12 demonstrations (2026-12-18, 15.7 min); at 1,
+that scaled by the bench's one-to-two-thread ratio (21.0 / 22.5)."""
 TINY_TRAIN_S_PER_STEP: Final = 0.6
 """Wall s per step of ``--quick``'s tiny model (5 models x 20 steps in 30 s, with loading)."""
 EVAL_S_PER_SIM_S: Final = 0.25
@@ -77,7 +79,7 @@ def _constant(stage: Stage, key: dict[str, Any], s: Settings) -> tuple[float, st
     if stage.kind == "train":
         if s.model:
             return TINY_TRAIN_S_PER_STEP * s.steps, f"{TINY_TRAIN_S_PER_STEP:g} s per tiny step"
-        rate = TRAIN_SAMPLES_PER_S * min(s.threads, 2) / 2
+        rate = TRAIN_SAMPLES_PER_S[min(max(s.threads, 1), 2)]
         return s.steps * s.batch_size / rate, f"{rate:g} samples/s"
     per_trial = EVAL_S_PER_TRIAL + EVAL_S_PER_SIM_S * (s.time_limit or TASK_TIME_LIMIT_S)
     conditions = 2
