@@ -26,7 +26,9 @@ at 3x the samples/s (docs/experiments/2026-12-18-frozen15-default.md)."""
 
 
 RECIPE_DECODER_LAYERS = 7
-"""``bivla train``'s ``n_decoder_layers`` for a new model (:class:`PolicyConfig`'s default)."""
+"""``bivla train``'s ``n_decoder_layers`` for a new model (:class:`PolicyConfig`'s default).
+One layer (LeRobot's ACT default) halves a training step but placed 26 points less on 2 training
+seeds x 2 tasks x 100 trials (docs/experiments/2026-12-18-decoder-depth.md)."""
 
 
 def frozen_blocks(given: int | None) -> int:
