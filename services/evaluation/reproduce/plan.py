@@ -97,7 +97,8 @@ class Settings:
     quick: bool = False
     demos: int = 3
     trials: int = 10
-    steps: int = 3000
+    # bivla train's RECIPE_STEPS (a test keeps them equal; this module imports no torch)
+    steps: int = 8000
     batch_size: int = 8
     time_limit: float | None = None
     swap: bool = True

@@ -16,6 +16,7 @@ from services.policy.training.config import (
     PRECISIONS,
     RECIPE_DECODER_LAYERS,
     RECIPE_FROZEN_BLOCKS,
+    RECIPE_STEPS,
     decoder_layers,
     frozen_blocks,
 )
@@ -45,7 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="fine-tune: start from the weights (and model settings, normalisation) "
                    "of this checkpoint, e.g. checkpoints/bi-vla-default, with a fresh optimizer "
                    "at step 0")  # fmt: skip
-    p.add_argument("--steps", type=int, default=3000, help="total optimizer steps")
+    p.add_argument("--steps", type=int, default=RECIPE_STEPS,
+                   help=f"total optimizer steps (default {RECIPE_STEPS}, see "
+                   "docs/experiments/2026-12-18-steps8000.md)")  # fmt: skip
     p.add_argument("--batch-size", type=int, default=8)
     p.add_argument("--lr", type=float, default=1e-4)
     p.add_argument("--lr-decay-steps", type=int, default=None, metavar="N",

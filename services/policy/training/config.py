@@ -41,6 +41,13 @@ def decoder_layers(given: int | None) -> int:
     return RECIPE_DECODER_LAYERS if given is None else given
 
 
+RECIPE_STEPS = 8000
+"""``bivla train``'s ``--steps`` (the rates decayed over the last quarter): on the 12
+demonstrations of both tasks it placed more than 5200 steps on 2 training seeds x 2 tasks x 100
+trials, 68.2 % against 61.5 % (docs/experiments/2026-12-18-steps8000.md); 3000 steps, the
+default before, was never evaluated."""
+
+
 PRECISIONS = ("auto", "bf16", "f32")
 """Training's forward-pass precisions (:attr:`TrainConfig.precision`)."""
 DECAY_SHARE = 0.25
@@ -101,7 +108,7 @@ class TrainConfig:
             ``f32``. The loss and the optimizer are float32 always.
     """
 
-    steps: int = 3000
+    steps: int = RECIPE_STEPS
     batch_size: int = 8
     lr: float = 1e-4
     lr_backbone: float = 1e-5

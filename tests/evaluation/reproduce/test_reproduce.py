@@ -20,7 +20,7 @@ from services.evaluation.reproduce.manifest import Manifest, ManifestError
 from services.evaluation.reproduce.plan import Settings, datasets, models, quick_settings
 from services.evaluation.reproduce.stages import Options, Reproduction, weights_missing
 from services.evaluation.reproduce.training import policy_config, train_command
-from services.policy.training.config import decoder_layers, frozen_blocks
+from services.policy.training.config import RECIPE_STEPS, decoder_layers, frozen_blocks
 
 
 def fake_siglip_cache(hf_home: Path) -> None:
@@ -94,6 +94,7 @@ def test_models_are_built_as_bivla_train_builds_a_new_one() -> None:
     config = policy_config(model, settings, 384)
     assert config.frozen_blocks == frozen_blocks(None)
     assert config.n_decoder_layers == decoder_layers(None)
+    assert settings.steps == RECIPE_STEPS
     assert (config.variant, config.encoder, config.text_dim) == ("bi-vla", model.encoder, 384)
 
 
