@@ -196,7 +196,7 @@ def training_rate(
     """Samples/s of ``steps`` timed optimizer steps (after one warm-up) on synthetic data, as
     ``bivla train --precision PRECISION`` runs them: with ``config.frozen_blocks`` the per-frame
     feature cache is on, and warm after the warm-up step (its steady state: every frame met
-    before); ``auto`` is bf16 autocast on CUDA and float32 on the CPU."""
+    before); ``auto`` is bf16 autocast on CUDA and on a CPU with native bf16, else float32."""
     import torch
 
     from services.policy.data.samples import collate
