@@ -79,7 +79,7 @@ def backbone_weights(config: PolicyConfig) -> str | None:
 
 def make_optimizer(model: BiVLAModel, train: TrainConfig) -> torch.optim.Optimizer:
     """AdamW with a smaller learning rate for the backbone's convolutions, in torch's fused
-    kernel: the same update as the per-tensor loop, 3.5x faster on the CPU for the frozen-15
+    kernel: the same update as the per-tensor loop, 3.2x faster on the idle CPU for the frozen-15
     model's 10 M trainable parameters (docs/experiments/2026-12-18-fused-adamw.md)."""
     backbone = [p for p in model.backbone.parameters() if p.requires_grad]
     ids = {id(p) for p in model.backbone.parameters()}
