@@ -46,7 +46,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fresh", action="store_true", help="ignore the manifest: redo every stage")
     p.add_argument("--demos", type=int, default=None, help="demos per condition (paper: 3)")
     p.add_argument(
-        "--trials", type=int, default=None, help="evaluation trials per condition (paper: 10)"
+        "--trials",
+        type=int,
+        default=None,
+        help="evaluation trials per condition (default 50; the paper: 10)",
     )
     p.add_argument("--steps", type=int, default=None, help="training steps per model")
     p.add_argument("--batch-size", type=int, default=None)

@@ -22,8 +22,14 @@ from services.evaluation.reproduce.provenance import (
     train_log,
     weights_hash,
 )
-from services.evaluation.reproduce.records import RecordError, RecordStore, StageRecord
+from services.evaluation.reproduce.records import (
+    RecordError,
+    RecordStore,
+    StageRecord,
+    normalise,
+)
 from services.evaluation.reproduce.status import minutes
+from services.evaluation.reproduce.training import recipe
 
 
 def checkpoint_folder(out: Path, model: ModelPlan) -> Path:
@@ -43,7 +49,8 @@ class Ledger:
     ) -> None:  # fmt: skip
         self.records, self.out, self.settings, self.say = records, out, settings, say
         self.run_command = run_command
-        self.progress = Progress(records, settings, datasets, models, self.present, blocked, only)
+        self.progress = Progress(records, settings, datasets, models, self.present,
+                                 lambda model: recipe(model, settings), blocked, only)  # fmt: skip
         self._hashes: dict[Path, str | None] = {}
         self._provenance: dict[str, Any] = {}
 
@@ -103,7 +110,8 @@ class Ledger:
         if not self._provenance:
             self._provenance = {"code_commit": code_commit(),
                                 "machine": machine(self.settings.threads)}  # fmt: skip
-        record = StageRecord(name, key, outputs, results, command, self.run_command,
+        # as JSON reads it back (the recipe's tuples as lists), so the cached record matches
+        record = StageRecord(name, normalise(key), outputs, results, command, self.run_command,
                              wall_s=round(wall_s, 1),
                              finished_at=_now(), **self._provenance)  # fmt: skip
         return self.records.put(record)

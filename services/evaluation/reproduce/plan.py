@@ -96,7 +96,8 @@ class Settings:
 
     quick: bool = False
     demos: int = 3
-    trials: int = 10
+    # the paper ran 10 per condition; a claim here rests on >= 50 (its interval ~ +-14 points)
+    trials: int = 50
     # bivla train's RECIPE_STEPS (a test keeps them equal; this module imports no torch)
     steps: int = 8000
     batch_size: int = 8

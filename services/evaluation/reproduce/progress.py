@@ -2,7 +2,8 @@
 
 A stage is **done** when its record (:mod:`services.evaluation.reproduce.records`) was made with the
 present key: a collection's settings; a training's settings and the hashes of the datasets
-its collection records hold; an evaluation's settings and the weights hash its model's
+its collection records hold, and the recipe (every model and training field the code would
+train with: a new default retrains); an evaluation's settings and the weights hash its model's
 training record holds. So records chain: new data retrains, new weights re-evaluate, and
 other settings (workers, threads) change nothing.
 
@@ -82,7 +83,9 @@ class Progress:
     """The state of every stage of one plan, read from ``records`` (see the module docstring).
 
     ``present(stage, sha256)``: this machine holds the output of a done ``stage`` whose record
-    says ``sha256`` (a collect's dataset, a train's weights). ``blocked``: model name -> why it
+    says ``sha256`` (a collect's dataset, a train's weights). ``recipe(model)``: the model and
+    training fields ``model`` is trained with (part of its training's key: see
+    :func:`services.evaluation.reproduce.training.recipe`). ``blocked``: model name -> why it
     cannot train here. ``only``: glob patterns of stage names to run (empty: all). ``fresh``:
     trust no record.
     """
@@ -90,9 +93,12 @@ class Progress:
     def __init__(
         self, records: RecordStore, settings: Settings, datasets: Sequence[DatasetPlan],
         models: Sequence[ModelPlan], present: Callable[[Stage, Any], bool],
-        blocked: dict[str, str] | None = None, only: Sequence[str] = (), fresh: bool = False,
+        recipe: Callable[[ModelPlan], dict[str, Any]], blocked: dict[str, str] | None = None,
+        only: Sequence[str] = (), fresh: bool = False,
     ) -> None:  # fmt: skip
         self.records, self.settings, self.present = records, settings, present
+        self.recipe: Callable[[ModelPlan], dict[str, Any]] = recipe
+        self._recipes: dict[str, dict[str, Any]] = {}
         self.blocked, self.only, self.fresh = blocked or {}, tuple(only), fresh
         self.stages = plan_stages(datasets, models, settings)
         self.by_name = {s.name: s for s in self.stages}
@@ -126,7 +132,12 @@ class Progress:
         s = self.settings
         return {"variant": model.variant, "encoder": model.encoder, "datasets": data,
                 "steps": s.steps, "batch_size": s.batch_size, "seed": s.seed,
-                "model": s.to_json()["model"]}  # fmt: skip
+                "model": s.to_json()["model"], "recipe": self._recipe(model)}  # fmt: skip
+
+    def _recipe(self, model: ModelPlan) -> dict[str, Any]:
+        if model.name not in self._recipes:  # imports torch the first time: once per model
+            self._recipes[model.name] = self.recipe(model)
+        return self._recipes[model.name]
 
     def record(self, stage: Stage) -> StageRecord | None:
         """``stage``'s record if it matches its present key (the stage is done)."""

@@ -41,6 +41,7 @@ from services.evaluation.reproduce.plan import (
 )
 from services.evaluation.reproduce.progress import Progress, Stage
 from services.evaluation.reproduce.records import RecordStore
+from services.evaluation.reproduce.training import recipe
 from services.evaluation.tally import COLUMNS
 
 TASKS = (TWO_TARGET, TWO_SOURCE, THREE_BALL)
@@ -59,7 +60,8 @@ def page_progress(records: RecordStore, settings: Settings) -> Progress:
     when a SigLIP training is recorded."""
     siglip = any("siglip" in name for name in records.all() if name.startswith("train/"))
     return Progress(records, settings, datasets(settings), models(settings, siglip=siglip),
-                    present=lambda stage, sha256: True)  # fmt: skip
+                    present=lambda stage, sha256: True,
+                    recipe=lambda model: recipe(model, settings))  # fmt: skip
 
 
 def _paper(value: int | None) -> str:

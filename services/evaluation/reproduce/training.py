@@ -4,6 +4,7 @@ command line cannot describe, goes through the same code."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -13,6 +14,12 @@ from services.evaluation.trials.trial import embed
 
 OFFSETS = 10
 """DABI offsets (all ten: 10x augmentation, as the paper)."""
+NOT_RECIPE = frozenset(
+    {"steps", "batch_size", "seed", "threads", "device", "save_every", "log_every",
+     "num_workers", "feature_cache_mb", "variant", "encoder", "text_dim"}
+)  # fmt: skip
+"""Fields left out of :func:`recipe`: in the training key already (steps, batch, seed,
+variant, encoder), or how a run is executed rather than what it learns."""
 
 
 def policy_config(model: ModelPlan, settings: Settings, text_dim: int) -> Any:
@@ -26,6 +33,31 @@ def policy_config(model: ModelPlan, settings: Settings, text_dim: int) -> Any:
     fields = {**recipe, **settings.model}
     fields.update(variant=model.variant, encoder=model.encoder, text_dim=text_dim)
     return PolicyConfig(**fields)  # type: ignore[arg-type]
+
+
+def train_config(settings: Settings) -> Any:
+    """The :class:`~services.policy.training.config.TrainConfig` of a reproduction's trainings:
+    ``bivla train``'s defaults with the settings' steps, batch, seed and threads."""
+    from services.policy.training.config import TrainConfig, default_lr_decay_steps
+
+    return TrainConfig(
+        steps=settings.steps, batch_size=settings.batch_size, seed=settings.seed,
+        save_every=max(1, min(500, settings.steps)), threads=settings.threads,
+        lr_decay_steps=default_lr_decay_steps(settings.steps),  # as `bivla train` does
+    )  # fmt: skip
+
+
+def recipe(model: ModelPlan, settings: Settings) -> dict[str, Any]:
+    """What ``model`` would be trained with, as plain JSON: every field of its model and
+    training configurations but :data:`NOT_RECIPE`. Part of a training stage's key, so a
+    record made by an older recipe (another decoder depth, learning rate, augmentation...)
+    does not count as done (``{"policy": {...}, "training": {...}}``)."""
+    template = policy_config(model, settings, 1 if model.variant == "bi-vla" else 0)
+    parts = {"policy": template, "training": train_config(settings)}
+    return {
+        name: {k: v for k, v in dataclasses.asdict(part).items() if k not in NOT_RECIPE}
+        for name, part in parts.items()
+    }
 
 
 def train_command(model: ModelPlan, roots: Sequence[Path], settings: Settings, out: Path) -> str:
@@ -71,20 +103,15 @@ def train_model(
         services.recorder.errors.DatasetError, services.policy.errors.PolicyConfigError: bad data
             or settings.
     """
-    from services.policy.training.config import TrainConfig, default_lr_decay_steps
     from services.policy.training.loop import train
 
     dataset, stats, tasks, embeddings = load_samples(model, roots, settings)
     dim = len(next(iter(embeddings.values()))) if embeddings else 0
-    train_config = TrainConfig(
-        steps=settings.steps, batch_size=settings.batch_size, seed=settings.seed,
-        save_every=max(1, min(500, settings.steps)), threads=settings.threads,
-        lr_decay_steps=default_lr_decay_steps(settings.steps),  # as `bivla train` does
-    )  # fmt: skip
     info = {"roots": [str(r) for r in roots], "tasks": tasks, "samples": len(dataset),
             "episodes": len(dataset.episodes)}  # fmt: skip
-    result = train(policy_config(model, settings, dim), train_config, dataset, stats, embeddings,
-                   out, resume=resume, dataset_info=info, progress=False)  # fmt: skip
+    config = policy_config(model, settings, dim)
+    result = train(config, train_config(settings), dataset, stats, embeddings, out,
+                   resume=resume, dataset_info=info, progress=False)  # fmt: skip
     last = result.history[-1] if result.history else {}
     return {"step": result.step, "loss": last.get("loss"), "samples": len(dataset),
             "episodes": len(dataset.episodes), "tasks": tasks,

@@ -8,6 +8,7 @@ test_reproduce_records_quick.py.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -17,8 +18,9 @@ from reproduce_fakes import Fakes, install
 from test_reproduce import reproduce_args
 
 from bivla.errors import ConfigError
+from services.evaluation.reproduce import training
 from services.evaluation.reproduce.cli import run as cli_run
-from services.evaluation.reproduce.plan import quick_settings
+from services.evaluation.reproduce.plan import Settings, quick_settings
 from services.evaluation.reproduce.record_page import render_page
 from services.evaluation.reproduce.records import MAX_RECORD_BYTES, RecordError, RecordStore
 from services.evaluation.reproduce.stages import Options, Reproduction
@@ -110,6 +112,27 @@ def test_missing_data_is_collected_again_only_for_a_training_left(fakes, tmp_pat
     assert [tasks for tasks, _, _ in made["collect"]] == [("two-target",)]
     assert [name for name, _ in made["train"]] == ["bi-act-two-target"]
     assert any(line.startswith("collect/two-target: dataset missing") for line in lines)
+
+
+def test_a_new_recipe_default_retrains_every_model(fakes, tmp_path, monkeypatch) -> None:
+    run(tmp_path)
+    calls(fakes)
+    trained = RecordStore(tmp_path / "records").get("train/bi-act-two-target")
+    assert trained is not None
+    assert trained.key["recipe"]["training"]["lr"] == 1e-4
+    assert trained.key["recipe"]["policy"]["n_decoder_layers"] == 1  # --quick's tiny model
+    assert "seed" not in trained.key["recipe"]["training"]  # in the key already, once
+    # as if a default of `bivla train` had changed in the code: no old training counts
+    old = training.train_config
+
+    def shifted(settings: Settings) -> object:
+        return dataclasses.replace(old(settings), image_shift=2)
+
+    monkeypatch.setattr(training, "train_config", shifted)
+    run(tmp_path)
+    made = calls(fakes)
+    assert made["collect"] == [] and len(made["train"]) == TRAINED
+    assert len(made["eval"]) == EVALUATED
 
 
 def test_only_runs_the_stages_named_and_what_they_need(fakes, tmp_path) -> None:
