@@ -17,7 +17,9 @@ against it. Keys:
   ``eval_ep_s`` (wall s), ``n_episodes``.
 * ``trials``: one per trial: ``condition, seed, instruction, instructed_condition, outcome,
   phases {phase: s}, duration_s, wall_s, watchdog, fault, policy_errors, final_ball_xy,
-  in_target_of, video``.
+  in_target_of, video`` and ``first_lifted`` (the first ball lifted clear of the table, or
+  null; absent from reports made before it existed).
+* ``per_condition`` also holds ``first_lifted``: ball name (or ``"none"``) -> trials.
 * ``videos``, ``plots``: files written (paths as given); ``complete``: every planned trial ran;
   ``failures``: failed workers (``worker, returncode, stderr_tail, unfinished``);
   ``wall_time_s``.
@@ -67,6 +69,8 @@ TRIAL_KEYS: Final = (
     "in_target_of",
     "video",
 )
+OPTIONAL_TRIAL_KEYS: Final = ("first_lifted",)
+"""Trial keys a report has from later versions on (not required by :func:`check_report`)."""
 RATE_KEYS: Final = ("rate", "ci95", "count")
 
 
@@ -116,8 +120,18 @@ def _per_condition(results: list[TrialResult], inputs: ReportInputs) -> dict[str
         group = [r for r in results if r.condition == condition]
         given = _other(condition, inputs) if inputs.instruction_swap else condition
         groups[condition] = {"instruction": inputs.instructions.get(given, ""),
-                             **_group(group_tally, group, inputs)}  # fmt: skip
+                             **_group(group_tally, group, inputs),
+                             "first_lifted": first_lifted_counts(group)}  # fmt: skip
     return groups
+
+
+def first_lifted_counts(results: Iterable[TrialResult]) -> dict[str, int]:
+    """Ball name (``"none"``: no ball lifted) -> how many of ``results`` lifted it first."""
+    counts: dict[str, int] = {}
+    for result in results:
+        name = result.first_lifted or "none"
+        counts[name] = counts.get(name, 0) + 1
+    return dict(sorted(counts.items()))
 
 
 def _trial_rows(results: list[TrialResult], inputs: ReportInputs) -> list[dict[str, Any]]:
@@ -125,7 +139,7 @@ def _trial_rows(results: list[TrialResult], inputs: ReportInputs) -> list[dict[s
     for result in results:
         row = result.to_json()
         row["instructed_condition"] = instructed_condition(result, inputs.instructions)
-        rows.append({key: row.get(key) for key in TRIAL_KEYS})
+        rows.append({key: row.get(key) for key in (*TRIAL_KEYS, *OPTIONAL_TRIAL_KEYS)})
     return rows
 
 
@@ -257,4 +271,16 @@ def report_markdown(report: Mapping[str, Any], method: str | None = None) -> str
         f"{settings['seed']}); success rates in %, (count/n); overall with its "
         f"Wilson 95 % interval.\n\n"
     )
-    return head + paper_table([report_block(report, label)], CONDITION_COLUMN.get(task, "Case"))
+    table = paper_table([report_block(report, label)], CONDITION_COLUMN.get(task, "Case"))
+    return head + table + _lifted_line(report)
+
+
+def _lifted_line(report: Mapping[str, Any]) -> str:
+    """``\nFirst ball lifted: up: ball 45, distractor1 3, none 2; down: ...`` (reports made
+    before ``first_lifted`` existed: nothing)."""
+    parts = []
+    for condition, group in report["per_condition"].items():
+        counts = group.get("first_lifted")
+        if counts:
+            parts.append(f"{condition}: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    return f"\nFirst ball lifted: {'; '.join(parts)}\n" if parts else ""

@@ -8,6 +8,7 @@ import json
 import pytest
 
 from services.evaluation.report import (
+    OPTIONAL_TRIAL_KEYS,
     SCHEMA,
     TOP_KEYS,
     TRIAL_KEYS,
@@ -101,9 +102,10 @@ def test_the_schema_is_stable() -> None:
     report = json.loads(json.dumps(build_report(inputs(fixed_trials()))))
     assert tuple(report) == TOP_KEYS
     assert report["schema"] == SCHEMA == "bivla-eval/1"
-    assert skeleton(report["per_condition"]["down"]) == {**GROUP, "instruction": "str"}
+    lifted = {"first_lifted": {"none": "int"}}
+    assert skeleton(report["per_condition"]["down"]) == {**GROUP, **lifted, "instruction": "str"}
     assert skeleton(report["overall"]) == GROUP
-    assert tuple(report["trials"][0]) == TRIAL_KEYS
+    assert tuple(report["trials"][0]) == TRIAL_KEYS + OPTIONAL_TRIAL_KEYS
     assert skeleton(report["aggregated"]) == {
         "eval_ep_s": "float",
         "eval_s": "float",
@@ -151,6 +153,27 @@ def test_instruction_swap_counts_the_instructed_target() -> None:
     assert report["complete"] is False  # 3 of 4 planned trials
 
 
+def test_the_first_ball_lifted_is_counted_and_said() -> None:
+    results = fixed_trials()
+    for result, name in zip(results, ["ball", "distractor1", "ball", None], strict=True):
+        result.first_lifted = name
+    report = build_report(inputs(results))
+    assert report["per_condition"]["up"]["first_lifted"] == {"ball": 1, "distractor1": 1}
+    assert report["per_condition"]["down"]["first_lifted"] == {"ball": 1, "none": 1}
+    text = report_markdown(report)
+    assert text.endswith("\nFirst ball lifted: up: ball 1, distractor1 1; down: ball 1, none 1\n")
+
+
+def test_a_report_made_before_first_lifted_still_checks_and_prints() -> None:
+    report = copy.deepcopy(build_report(inputs(fixed_trials())))
+    for trial_row in report["trials"]:
+        del trial_row["first_lifted"]
+    for group in report["per_condition"].values():
+        del group["first_lifted"]
+    check_report(report)
+    assert "First ball lifted" not in report_markdown(report)
+
+
 @pytest.mark.parametrize(
     ("change", "message"),
     [
@@ -172,7 +195,7 @@ def test_check_report_names_what_is_wrong(change, message: str) -> None:
 def test_markdown_is_the_papers_table() -> None:
     text = report_markdown(build_report(inputs(fixed_trials())), "Bi-VLA (MiniLM)")
     assert text.startswith("### Two-Target (language-disambiguable)\n")
-    table = text[text.index("| Method") :].splitlines()
+    table = text[text.index("| Method") :].split("\n\n")[0].splitlines()
     assert table == [
         "| Method | Target | Pick | Move | Place | Overall |",
         "|---|---|---|---|---|---|",

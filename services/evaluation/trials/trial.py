@@ -36,6 +36,7 @@ from bivla.messages import (
     Outcome,
     RobotMode,
 )
+from services.evaluation.trials.lifts import FirstLift
 
 JOINT_EVERY: Final = 50
 """Keep one joint sample in this many (1 kHz -> 20 Hz) for the plots."""
@@ -105,7 +106,8 @@ class TrialResult:
             move lay at the end, m. in_target_of: conditions whose target holds it then.
         video: the mp4 written, or ``None``. joints: downsampled joint angles (plots).
         runtime: the inference runtime that answered its chunks (``openvino``, ``torch``; ""
-            for a policy without one, e.g. the replay policy).
+            for a policy without one, e.g. the replay policy). first_lifted: the first ball
+            lifted clear of the table (``ball``, a distractor's name) or ``None``.
     """
 
     condition: str
@@ -123,6 +125,7 @@ class TrialResult:
     video: str | None = None
     joints: Trajectory | None = None
     runtime: str = ""
+    first_lifted: str | None = None
 
     def to_json(self, with_joints: bool = False) -> dict[str, Any]:
         data = {k: v for k, v in dataclasses.asdict(self).items() if k != "joints"}
@@ -356,8 +359,9 @@ class TrialRunner:
         self.reset(spec)  # a lockstep robot settles a fixed number of ticks on reset
         self.recorder.begin(keep_frames=spec.video is not None)
         episode = self._command(ControlAction.START, ControlRequest(mode=RobotMode.AUTONOMOUS))
-        self._tick_to_end()
+        lifted = self._tick_to_end()
         result = self._result(spec, episode or "", time.perf_counter() - begin, errors)
+        result.first_lifted = lifted
         if spec.video is not None and self.recorder.frames:
             from services.evaluation.media import write_trial_video
 
@@ -410,14 +414,18 @@ class TrialRunner:
         except RequestError as exc:
             raise EvaluationError(f"the robot refused {action.value}: {exc}") from None
 
-    def _tick_to_end(self) -> None:
+    def _tick_to_end(self) -> str | None:
+        """Tick the episode to its end; the first ball lifted (:mod:`.lifts`), if any."""
         limit = self.robot.scene.info.time_limit + GRACE_S
-        for _ in range(int(limit / TICK_S)):
+        lift = FirstLift(self.robot.scene.workcell)
+        for tick in range(int(limit / TICK_S)):
             if self.robot.episode is None:
-                return
+                return lift.name
             self.robot.tick()
+            lift.update(tick)
         if self.robot.episode is not None:
             self.robot.execute(ControlAction.STOP, ControlRequest())
+        return lift.name
 
     def _final_ball(self) -> tuple[list[float], list[str]]:
         xy = self.robot.scene.workcell.sim_state().ball_pos[:2]

@@ -83,12 +83,28 @@ def test_the_replayed_demonstration_succeeds_deterministically_on_video(tmp_path
         runner.close()
     assert first.outcome == "success", first
     assert list(first.phases) == ["pick", "move", "place"]
-    assert first.in_target_of == ["up"]
+    assert first.in_target_of == ["up"] and first.first_lifted == "ball"
     assert (again.outcome, again.phases) == (first.outcome, first.phases)
     info = probe_video(video)
     assert info["codec"] == "h264" and info["frames"] >= 25 * first.duration_s - 2
     joints = np.asarray(first.joints.follower)
     assert joints.shape[1] == 5 and len(joints) == pytest.approx(20 * first.duration_s, abs=2)
+
+
+def test_the_first_ball_lifted_names_the_distractor_a_policy_went_for() -> None:
+    """Three-ball "up" has a distractor on the down source: the Two-Source "down"
+    demonstration, replayed there, picks it (the judge, which follows ``ball``, times out)."""
+    from services.controller.replay.demo import scripted_demonstration
+    from services.controller.replay.policy import ReplayPolicy
+
+    policy = ReplayPolicy(scripted_demonstration("two-source", "down", 0))
+    runner = TrialRunner(policy, "three-ball")
+    try:
+        result = runner.run(TrialSpec("up", 0, "pick ball upward"))
+    finally:
+        runner.close()
+    assert (result.outcome, result.first_lifted) == ("timeout", "distractor1")
+    assert result.to_json()["first_lifted"] == "distractor1"
 
 
 def test_the_recorder_wants_every_fourth_frame_only_for_a_video() -> None:
