@@ -26,10 +26,13 @@ torch threads: at 2, a whole 3000-step run on 12 demonstrations (2026-12-18, 15.
 that scaled by the bench's one-to-two-thread ratio (21.0 / 22.5)."""
 TINY_TRAIN_S_PER_STEP: Final = 0.6
 """Wall s per step of ``--quick``'s tiny model (5 models x 20 steps in 30 s, with loading)."""
-EVAL_S_PER_SIM_S: Final = 0.25
-"""Wall s of an evaluation per sim s of trial time limit (2.6-5.3 s per 20 s trial at 2
-workers), plus :data:`EVAL_S_PER_TRIAL` per trial."""
-EVAL_S_PER_TRIAL: Final = 1.0
+EVAL_CORE_S_PER_SIM_S: Final = 0.18
+"""CPU-core s of a batched evaluation trial per sim s of its time limit: 3.4-4.1 s per
+20 s trial at one worker per core (2026-12-18, eight evaluations of 100 trials of the
+default recipe's models, results/2026-12-18-steps8000 and -decoder1; trials that succeed end
+early). Divided among ``min(workers, VM_CORES)`` workers."""
+VM_CORES: Final = 2
+"""The project's VM (a constant, so the results page is the same on every machine)."""
 TASK_TIME_LIMIT_S: Final = 20.0
 
 
@@ -81,9 +84,10 @@ def _constant(stage: Stage, key: dict[str, Any], s: Settings) -> tuple[float, st
             return TINY_TRAIN_S_PER_STEP * s.steps, f"{TINY_TRAIN_S_PER_STEP:g} s per tiny step"
         rate = TRAIN_SAMPLES_PER_S[min(max(s.threads, 1), 2)]
         return s.steps * s.batch_size / rate, f"{rate:g} samples/s"
-    per_trial = EVAL_S_PER_TRIAL + EVAL_S_PER_SIM_S * (s.time_limit or TASK_TIME_LIMIT_S)
+    cores = max(1, min(s.workers, VM_CORES))
+    per_trial = EVAL_CORE_S_PER_SIM_S * (s.time_limit or TASK_TIME_LIMIT_S) / cores
     conditions = 2
-    return s.trials * conditions * per_trial, f"{per_trial:g} s per trial"
+    return s.trials * conditions * per_trial, f"{per_trial:.2g} s per trial"
 
 
 def estimate_s(
