@@ -53,6 +53,7 @@ class Fakes:
                 {"pick": 1.0},
                 3.0,
                 1.0,
+                first_lifted="ball" if c == "up" else "distractor1",
             )
             for c in ("up", "down")
             for i in range(config.trials)

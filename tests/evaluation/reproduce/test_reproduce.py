@@ -193,7 +193,9 @@ def test_the_results_page_sets_our_numbers_beside_the_papers(fakes: Fakes, tmp_p
     for overall in ("**50 [", "not run (60)**", "not run (90)**", "(70)**"):
         assert overall in two_target
     assert "(95)**" in next(s for s in sections if s.startswith("Two-Source (vision"))
-    assert "(75)**" in next(s for s in sections if s.startswith("Two-Source, unlearned"))
+    three_ball = next(s for s in sections if s.startswith("Two-Source, unlearned"))
+    assert "(75)**" in three_ball
+    assert "; first ball lifted: Up ball 1; Down distractor1 1" in three_ball
     assert "Bi-VLA (MiniLM-Mix)" in page and "MiniLM in place of SigLIP" in page
     assert "## Language following: instruction swap" in page
     assert "not run: `bivla reproduce --quick --records" in page
