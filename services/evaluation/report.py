@@ -276,11 +276,17 @@ def report_markdown(report: Mapping[str, Any], method: str | None = None) -> str
 
 
 def _lifted_line(report: Mapping[str, Any]) -> str:
-    """``\nFirst ball lifted: up: ball 45, distractor1 3, none 2; down: ...`` (reports made
-    before ``first_lifted`` existed: nothing)."""
+    summary = first_lifted_summary(report)
+    return f"\nFirst ball lifted: {summary}\n" if summary else ""
+
+
+def first_lifted_summary(report: Mapping[str, Any]) -> str:
+    """``up: ball 45, distractor1 3, none 2; down: ...`` from a report's per-condition
+    ``first_lifted`` counts, in the report's condition order (``""`` for a report made before
+    ``first_lifted`` existed)."""
     parts = []
-    for condition, group in report["per_condition"].items():
-        counts = group.get("first_lifted")
+    for condition in report["conditions"]:
+        counts = report["per_condition"][condition].get("first_lifted")
         if counts:
             parts.append(f"{condition}: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
-    return f"\nFirst ball lifted: {'; '.join(parts)}\n" if parts else ""
+    return "; ".join(parts)

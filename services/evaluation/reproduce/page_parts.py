@@ -6,6 +6,7 @@ from __future__ import annotations
 from typing import Any
 
 from services.evaluation.paper import TITLES
+from services.evaluation.report import first_lifted_summary
 from services.evaluation.reproduce.plan import (
     EVAL_SEED,
     THREE_BALL,
@@ -129,20 +130,13 @@ def row_line(progress: Progress, stage: Stage, report: dict[str, Any] | None, co
         f"{round(100 * report['overall']['overall']['rate'])} % "
         f"[{', '.join(str(round(100 * x)) for x in report['overall']['overall']['ci95'])}]; "
         f"record `{progress.records.path(stage.name)}` (code {commit})"
-        + (lifted_note(report) if stage.task == THREE_BALL else "")
+        + (_lifted(report) if stage.task == THREE_BALL else "")
     )
 
 
-def lifted_note(report: dict[str, Any]) -> str:
-    """``; first ball lifted: Up ball 30, distractor1 15, none 5; Down ...`` (which ball the
-    policy went for), or ``""`` for a report made before ``first_lifted`` existed."""
-    parts = []
-    for condition in report["conditions"]:  # in order: the record's keys are sorted
-        counts = report["per_condition"][condition].get("first_lifted")
-        if counts:
-            named = ", ".join(f"{name} {n}" for name, n in counts.items())
-            parts.append(f"{condition.capitalize()} {named}")
-    return f"; first ball lifted: {'; '.join(parts)}" if parts else ""
+def _lifted(report: dict[str, Any]) -> str:
+    summary = first_lifted_summary(report)  # which ball the policy went for
+    return f"; first ball lifted: {summary}" if summary else ""
 
 
 def swap_section(progress: Progress, command: str) -> str:

@@ -195,7 +195,7 @@ def test_the_results_page_sets_our_numbers_beside_the_papers(fakes: Fakes, tmp_p
     assert "(95)**" in next(s for s in sections if s.startswith("Two-Source (vision"))
     three_ball = next(s for s in sections if s.startswith("Two-Source, unlearned"))
     assert "(75)**" in three_ball
-    assert "; first ball lifted: Up ball 1; Down distractor1 1" in three_ball
+    assert "; first ball lifted: up: ball 1; down: distractor1 1" in three_ball
     assert "Bi-VLA (MiniLM-Mix)" in page and "MiniLM in place of SigLIP" in page
     assert "## Language following: instruction swap" in page
     assert "not run: `bivla reproduce --quick --records" in page
