@@ -215,6 +215,7 @@ def open_openvino(
     reference = TorchRuntime(model, torch.device("cpu"))
     tolerance = EQUIVALENCE_TOL if precision == "f32" else BF16_TOL
     require_native(import_openvino(), precision)
+    refused = False
     if folder.exists():
         try:
             check_manifest(folder, key)
@@ -223,8 +224,9 @@ def open_openvino(
             return runtime
         except ExportError as exc:
             log.warning("%s; rebuilding the export", exc)
+            refused = True
     log.info("exporting the policy for OpenVINO into %s (once per checkpoint)", folder)
-    runtime = OpenVinoRuntime(build_export(model, key, root), threads, precision)
+    runtime = OpenVinoRuntime(build_export(model, key, root, replace=refused), threads, precision)
     check_equivalence(runtime, reference, model, tolerance)
     return runtime
 

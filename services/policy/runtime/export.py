@@ -127,11 +127,13 @@ def input_shapes(config: PolicyConfig) -> list[tuple[int, ...]]:
     return shapes
 
 
-def build_export(model: BiVLAModel, key: ExportKey, root: Path) -> Path:
+def build_export(model: BiVLAModel, key: ExportKey, root: Path, replace: bool = False) -> Path:
     """Convert ``model`` to OpenVINO under ``key.folder(root)``; returns that folder.
 
-    Written into a temporary folder beside it and renamed, so a crash leaves no half export;
-    when another process renamed its own first, that one is kept.
+    Written into a temporary folder beside it and renamed, so a crash leaves no half export.
+    ``replace``: the export there was refused, so it is replaced; otherwise one that another
+    process installed meanwhile for the same key is kept (deleting it would pull it from
+    under that process, which may be loading it: two evaluation workers starting together).
 
     Raises:
         ExportError: OpenVINO is missing, the conversion failed, or the cache is not writable.
@@ -147,7 +149,8 @@ def build_export(model: BiVLAModel, key: ExportKey, root: Path) -> Path:
         _convert(ov, model, staging)
         manifest = {"format": EXPORT_FORMAT, **key.to_json(), "openvino": ov.get_version()}
         (staging / MANIFEST).write_text(json.dumps(manifest, indent=1))
-        _install(staging, target)
+        if replace or not _installed(target, key):
+            _install(staging, target)
     except OSError as exc:
         raise ExportError(f"cannot write the export {target}: {exc}") from exc
     finally:
@@ -170,6 +173,14 @@ def _convert(ov: Any, model: BiVLAModel, folder: Path) -> None:
         ov.save_model(converted, str(folder / GRAPH), compress_to_fp16=False)
     except Exception as exc:  # tracing and OpenVINO raise many types; all mean no export
         raise ExportError(f"OpenVINO conversion failed: {type(exc).__name__}: {exc}") from exc
+
+
+def _installed(target: Path, key: ExportKey) -> bool:
+    try:
+        check_manifest(target, key)
+    except ExportError:
+        return False
+    return True
 
 
 def _install(staging: Path, target: Path) -> None:

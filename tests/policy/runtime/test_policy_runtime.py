@@ -33,6 +33,7 @@ from services.policy.runtime.export import (
     ExportError,
     ExportKey,
     ExportMismatch,
+    build_export,
     check_manifest,
     config_digest,
     default_cache_root,
@@ -130,6 +131,23 @@ def test_the_export_is_cached_by_the_weights_hash(tmp_path: Path, own_cache: Pat
     second = Policy.load(folder, runtime="openvino", cache_root=cache)
     assert second.runtime.folder == first.runtime.folder
     assert (second.runtime.folder / "model.xml").stat().st_mtime_ns == stamp  # reused
+
+
+def test_an_export_another_process_installed_meanwhile_is_kept(
+    tmp_path: Path, own_cache: Path
+) -> None:
+    """Two workers loading one checkpoint for the first time both build its export; the
+    second to finish must not delete the first's, which that worker may be loading."""
+    policy = Policy.load(_checkpoint(tmp_path / "ckpt"), runtime="openvino", cache_root=own_cache)
+    key = ExportKey(policy.weights_sha256, config_digest(policy.config))
+    in_use = policy.runtime.folder / "in-use-by-the-first-worker"
+    in_use.write_text("")
+    assert build_export(policy.model, key, own_cache) == policy.runtime.folder
+    assert in_use.exists()  # kept, not replaced
+    assert sorted(p.name for p in own_cache.iterdir()) == [policy.runtime.folder.name]
+    build_export(policy.model, key, own_cache, replace=True)  # as after a refused export
+    assert not in_use.exists()
+    check_manifest(policy.runtime.folder, key)
 
 
 def test_compiled_models_are_cached_in_the_export_and_give_the_same_chunk(
