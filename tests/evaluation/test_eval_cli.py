@@ -57,7 +57,8 @@ def test_eval_writes_the_report_table_and_prints_progress(tiny_bi_act: Path, tmp
     assert sorted(t["seed"] for t in report["trials"]) == [5, 5, 6, 6]
     assert report["settings"]["time_limit_s"] == 0.5
     default = "openvino-bf16" if has_native(import_openvino(), "bf16") else "openvino"
-    assert report["settings"]["runtime_used"] == [default]  # what answered, not "auto"
+    used = report["settings"]["runtime_used"]
+    assert used == [default], result.stderr[-3000:]  # what answered, not "auto"
     assert (report["settings"]["runtime"], report["settings"]["batch"]) == ("auto", 8)
     assert (out / "table.md").read_text().count("| Tiny | Up |") == 1
     assert "| Tiny | Up |" in result.stdout  # the table is printed too

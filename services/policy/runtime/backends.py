@@ -45,6 +45,7 @@ from services.policy.runtime.export import (
     example_inputs,
     import_openvino,
 )
+from services.policy.runtime.export_lock import export_lock
 from services.policy.runtime.names import RUNTIMES
 
 log = logging.getLogger(__name__)
@@ -121,7 +122,9 @@ class OpenVinoRuntime:
                 model = self._model.clone()
                 model.reshape({p.get_any_name(): [batch, *list(p.get_partial_shape())[1:]]
                                for p in model.inputs})  # fmt: skip
-                _COMPILED[key] = self._ov.Core().compile_model(model, "CPU", self._settings())
+                with export_lock(self.folder):  # its CACHE_DIR blob is written in place
+                    compiled = self._ov.Core().compile_model(model, "CPU", self._settings())
+                _COMPILED[key] = compiled
             if batch not in self._requests:  # one request per runtime: its own output buffer
                 self._requests[batch] = _COMPILED[key].create_infer_request()
             return self._requests[batch]
@@ -211,10 +214,18 @@ def open_openvino(
             native here.
     """
     root = cache_root or default_cache_root()
-    folder = key.folder(root)
-    reference = TorchRuntime(model, torch.device("cpu"))
-    tolerance = EQUIVALENCE_TOL if precision == "f32" else BF16_TOL
     require_native(import_openvino(), precision)
+    with export_lock(key.folder(root)):  # another worker may be building or compiling it now
+        return _open_checked(model, key, root, threads, precision)
+
+
+def _open_checked(
+    model: BiVLAModel, key: ExportKey, root: Path, threads: int, precision: str
+) -> OpenVinoRuntime:
+    """:func:`open_openvino`'s work, under the export's lock."""
+    folder = key.folder(root)
+    tolerance = EQUIVALENCE_TOL if precision == "f32" else BF16_TOL
+    reference = TorchRuntime(model, torch.device("cpu"))
     refused = False
     if folder.exists():
         try:

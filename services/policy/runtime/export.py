@@ -7,6 +7,9 @@ used. The graph is the model's own forward pass at inference (z = 0):
 ``(state (B, 15), images (B, N_cam, 3, H, W) in [0, 1], text (B, D)) -> chunk (B, k, 15)``,
 all normalised; Bi-ACT graphs have no ``text`` input.
 
+Processes share the cache: one at a time builds an export or compiles into it
+(:mod:`services.policy.runtime.export_lock`), the others wait and use what it built.
+
 Where the cache lies: ``$BIVLA_POLICY_CACHE``, else ``$XDG_CACHE_HOME/bivla/policy``, else
 ``~/.cache/bivla/policy`` (never inside the checkout).
 """
@@ -150,7 +153,7 @@ def build_export(model: BiVLAModel, key: ExportKey, root: Path, replace: bool = 
         manifest = {"format": EXPORT_FORMAT, **key.to_json(), "openvino": ov.get_version()}
         (staging / MANIFEST).write_text(json.dumps(manifest, indent=1))
         if replace or not _installed(target, key):
-            _install(staging, target)
+            _install(staging, target, replace)
     except OSError as exc:
         raise ExportError(f"cannot write the export {target}: {exc}") from exc
     finally:
@@ -183,10 +186,11 @@ def _installed(target: Path, key: ExportKey) -> bool:
     return True
 
 
-def _install(staging: Path, target: Path) -> None:
-    """Rename ``staging`` to ``target``, replacing a refused export there; if another process
-    installed one meanwhile, keep it (the load checks it like any other)."""
-    if target.exists():
+def _install(staging: Path, target: Path, replace: bool) -> None:
+    """Rename ``staging`` to ``target``, replacing the export there only if ``replace`` (it
+    was refused); if another process installed one meanwhile, keep it (the load checks it like
+    any other)."""
+    if replace and target.exists():
         shutil.rmtree(target, ignore_errors=True)
     try:
         os.replace(staging, target)

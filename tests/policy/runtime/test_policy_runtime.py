@@ -144,7 +144,8 @@ def test_an_export_another_process_installed_meanwhile_is_kept(
     in_use.write_text("")
     assert build_export(policy.model, key, own_cache) == policy.runtime.folder
     assert in_use.exists()  # kept, not replaced
-    assert sorted(p.name for p in own_cache.iterdir()) == [policy.runtime.folder.name]
+    exports = [p.name for p in own_cache.iterdir() if not p.name.startswith(".")]  # no lock
+    assert exports == [policy.runtime.folder.name]
     build_export(policy.model, key, own_cache, replace=True)  # as after a refused export
     assert not in_use.exists()
     check_manifest(policy.runtime.folder, key)
