@@ -52,6 +52,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="evaluation trials per condition (default 50; the paper: 10)",
     )
     p.add_argument("--steps", type=int, default=None, help="training steps per model")
+    p.add_argument(
+        "--seeds",
+        type=seed_list,
+        default=None,
+        metavar="S,S,...",
+        help="training seeds: one model of every configuration per seed (default 0; the "
+        "recipe's spread: 0,1,2); seed 0's names have no suffix, others end in -seed-N",
+    )
     p.add_argument("--batch-size", type=int, default=None)
     p.add_argument("--time-limit", type=float, default=None, help="sim s per trial")
     p.add_argument(
@@ -85,13 +93,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def seed_list(text: str) -> tuple[int, ...]:
+    """``0,1,2`` -> ``(0, 1, 2)``.
+
+    Raises:
+        argparse.ArgumentTypeError: not comma-separated integers.
+    """
+    try:
+        return tuple(int(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected comma-separated integers, e.g. 0,1,2"
+        ) from None
+
+
 def settings_from(args: argparse.Namespace) -> Settings:
     """The :class:`Settings` of the command line (``--quick`` first, then each flag given)."""
-    changes = {
-        name: getattr(args, name)
-        for name in ("demos", "trials", "steps", "batch_size", "time_limit", "workers", "threads")
-        if getattr(args, name) is not None
-    }
+    flags = ("demos", "trials", "steps", "batch_size", "time_limit", "workers", "threads", "seeds")
+    changes = {name: getattr(args, name) for name in flags if getattr(args, name) is not None}
     if args.no_swap:
         changes["swap"] = False
     return quick_settings(**changes) if args.quick else Settings(**changes)

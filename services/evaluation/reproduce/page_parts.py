@@ -3,6 +3,7 @@ the plan, what each row is, the instruction swap and the cost table."""
 
 from __future__ import annotations
 
+import statistics
 from typing import Any
 
 from services.evaluation.paper import TITLES
@@ -39,6 +40,8 @@ def run_flags(settings: Settings) -> list[str]:
         value = getattr(settings, name)
         if value != getattr(base, name):
             flags += [flag, f"{value:g}" if isinstance(value, float) else str(value)]
+    if settings.seeds != base.seeds:
+        flags += ["--seeds", ",".join(str(seed) for seed in settings.seeds)]
     return flags + (["--no-swap"] if base.swap and not settings.swap else [])
 
 
@@ -132,6 +135,30 @@ def row_line(progress: Progress, stage: Stage, report: dict[str, Any] | None, co
         f"record `{progress.records.path(stage.name)}` (code {commit})"
         + (_lifted(report) if stage.task == THREE_BALL else "")
     )
+
+
+def seeds_lines(progress: Progress, stages: list[Stage]) -> list[str]:
+    """Across training seeds, per configuration of ``stages`` (one task's evaluations): each
+    seed's overall rate, and the median and worst of those run (the recipe's spread)."""
+    groups: dict[str, list[tuple[int, float | None]]] = {}
+    for stage in stages:
+        if stage.model is None:
+            raise ValueError(f"{stage.name}: an evaluation stage needs its model")
+        record = progress.record(stage)
+        report = None if record is None else record.results.get("report")
+        rate = None if report is None else 100 * report["overall"]["overall"]["rate"]
+        groups.setdefault(stage.model.configuration, []).append((stage.model.seed, rate))
+    lines = ["Across training seeds (overall, %):\n"]
+    for config, runs in groups.items():
+        done = [rate for _, rate in runs if rate is not None]
+        each = " / ".join("not run" if rate is None else str(round(rate)) for _, rate in runs)
+        spread = ""
+        if done:
+            spread = (f"; median {round(statistics.median(done))}, worst {round(min(done))} "
+                      f"(of {len(done)} run)")  # fmt: skip
+        lines.append(f"- `{config}`, seeds {'/'.join(str(seed) for seed, _ in runs)}: "
+                     f"{each}{spread}")  # fmt: skip
+    return lines
 
 
 def _lifted(report: dict[str, Any]) -> str:

@@ -17,7 +17,7 @@ Mix on all three tasks.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Final
 
 from bivla.errors import ConfigError
@@ -68,6 +68,7 @@ class ModelPlan:
         variant: ``bi-act`` or ``bi-vla``. encoder: text encoder (``None`` for bi-act).
         datasets: the :class:`DatasetPlan` names it trains on. tasks: evaluated on.
         scope: the paper's "training scope" words. note: said beside its results.
+        seed: its training seed (its name ends in ``-seed-N`` for N > 0: :func:`seeded_name`).
     """
 
     name: str
@@ -79,6 +80,18 @@ class ModelPlan:
     tasks: tuple[str, ...]
     scope: str
     note: str = ""
+    seed: int = 0
+
+    @property
+    def configuration(self) -> str:
+        """The configuration's name, the same for each of its seeds."""
+        return self.name.removesuffix(f"-seed-{self.seed}") if self.seed else self.name
+
+
+def seeded_name(name: str, seed: int) -> str:
+    """A configuration's checkpoint name for training seed ``seed``: ``name`` for seed 0 (the
+    names records had before there were seeds), ``name-seed-N`` otherwise."""
+    return name if seed == 0 else f"{name}-seed-{seed}"
 
 
 @dataclass(frozen=True)
@@ -90,7 +103,8 @@ class Settings:
         evaluation trials per condition. steps, batch_size: training. time_limit: sim s per
         trial (``None``: the task's 20 s). swap: also run the instruction swap on Two-Target.
         workers: evaluation worker processes (0: in this process). model: PolicyConfig fields
-        that differ from the defaults (``QUICK_MODEL`` with ``--quick``). seed: training seed.
+        that differ from the defaults (``QUICK_MODEL`` with ``--quick``). seeds: the training
+        seeds, one model of every configuration each (the recipe's spread across runs).
         threads: torch threads of each training (1 leaves a core to the rest of the machine).
     """
 
@@ -105,7 +119,7 @@ class Settings:
     swap: bool = True
     workers: int = 2
     videos: int = 1
-    seed: int = 0
+    seeds: tuple[int, ...] = (0,)
     threads: int = 1
     model: dict[str, Any] = field(default_factory=dict)
 
@@ -114,6 +128,9 @@ class Settings:
         for name, low in least.items():
             if getattr(self, name) < low:
                 raise ConfigError(f"{name}={getattr(self, name)}: must be at least {low}")
+        seeds = self.seeds
+        if not seeds or len(set(seeds)) != len(seeds) or any(s < 0 for s in seeds):
+            raise ConfigError(f"seeds={list(seeds)}: expected distinct seeds >= 0, at least one")
         if self.time_limit is not None and not self.time_limit > 0:
             raise ConfigError(f"time_limit={self.time_limit}: must be > 0 sim s (or unset)")
 
@@ -168,7 +185,17 @@ def _per_task(
 
 
 def models(settings: Settings, siglip: bool) -> list[ModelPlan]:
-    """The training configurations, in the order of the paper's tables (ours inserted)."""
+    """One model per training configuration and seed of ``settings.seeds``, in the order of
+    the paper's tables (ours inserted), a configuration's seeds together."""
+    return [
+        replace(config, seed=seed, name=seeded_name(config.name, seed))
+        for config in configurations(settings, siglip)
+        for seed in settings.seeds
+    ]
+
+
+def configurations(settings: Settings, siglip: bool) -> list[ModelPlan]:
+    """The training configurations (seed 0), in the order of the paper's tables."""
     return [
         *(_per_task("Bi-ACT", "Bi-ACT", None, t) for t in PER_TASK),
         *(_per_task("Bi-VLA (MiniLM)", None, "minilm", t, OURS) for t in PER_TASK),

@@ -131,7 +131,7 @@ class Progress:
             data[name] = {"collected": collected, "sha256": record.outputs.get(DATA_SHA256)}
         s = self.settings
         return {"variant": model.variant, "encoder": model.encoder, "datasets": data,
-                "steps": s.steps, "batch_size": s.batch_size, "seed": s.seed,
+                "steps": s.steps, "batch_size": s.batch_size, "seed": model.seed,
                 "model": s.to_json()["model"], "recipe": self._recipe(model)}  # fmt: skip
 
     def _recipe(self, model: ModelPlan) -> dict[str, Any]:

@@ -29,6 +29,7 @@ from services.evaluation.reproduce.page_parts import (
     plan_section,
     row_line,
     run_flags,
+    seeds_lines,
     swap_section,
 )
 from services.evaluation.reproduce.plan import (
@@ -89,7 +90,9 @@ def _block(progress: Progress, stage: Stage) -> TableBlock:
             cells.append(f"{ours} ({_paper(paper.get(column))})")
         rows.append((condition.capitalize(), cells))
     ours = ci_cell(report["overall"]["overall"]) if report is not None else "not run"
-    method = model.method + (f" [{model.note}]" if model.note else "")
+    seeded = len(progress.settings.seeds) > 1
+    method = model.method + (f", seed {model.seed}" if seeded else "")
+    method += f" [{model.note}]" if model.note else ""
     return TableBlock(method, rows, f"{ours} ({_paper(paper_overall(task, paper_method))})")
 
 
@@ -107,6 +110,8 @@ def task_section(progress: Progress, task: str, command: str) -> str:
     ]
     for stage in stages:
         lines.append(row_line(progress, stage, _report(progress, stage), command))
+    if len(progress.settings.seeds) > 1:
+        lines += ["", *seeds_lines(progress, stages)]
     return "\n".join(lines) + "\n"
 
 

@@ -35,13 +35,13 @@ def policy_config(model: ModelPlan, settings: Settings, text_dim: int) -> Any:
     return PolicyConfig(**fields)  # type: ignore[arg-type]
 
 
-def train_config(settings: Settings) -> Any:
+def train_config(settings: Settings, seed: int = 0) -> Any:
     """The :class:`~services.policy.training.config.TrainConfig` of a reproduction's trainings:
-    ``bivla train``'s defaults with the settings' steps, batch, seed and threads."""
+    ``bivla train``'s defaults with the settings' steps, batch and threads, and ``seed``."""
     from services.policy.training.config import TrainConfig, default_lr_decay_steps
 
     return TrainConfig(
-        steps=settings.steps, batch_size=settings.batch_size, seed=settings.seed,
+        steps=settings.steps, batch_size=settings.batch_size, seed=seed,
         save_every=max(1, min(500, settings.steps)), threads=settings.threads,
         lr_decay_steps=default_lr_decay_steps(settings.steps),  # as `bivla train` does
     )  # fmt: skip
@@ -68,7 +68,7 @@ def train_command(model: ModelPlan, roots: Sequence[Path], settings: Settings, o
     command = (
         f"bivla train {data} --variant {model.variant}{encoder} --out {out} "
         f"--steps {settings.steps} --batch-size {settings.batch_size} "
-        f"--seed {settings.seed} --threads {settings.threads}"
+        f"--seed {model.seed} --threads {settings.threads}"
     )
     if settings.model:
         command += " [with the tiny model of --quick: training API only]"
@@ -110,7 +110,7 @@ def train_model(
     info = {"roots": [str(r) for r in roots], "tasks": tasks, "samples": len(dataset),
             "episodes": len(dataset.episodes)}  # fmt: skip
     config = policy_config(model, settings, dim)
-    result = train(config, train_config(settings), dataset, stats, embeddings, out,
+    result = train(config, train_config(settings, model.seed), dataset, stats, embeddings, out,
                    resume=resume, dataset_info=info, progress=False)  # fmt: skip
     last = result.history[-1] if result.history else {}
     return {"step": result.step, "loss": last.get("loss"), "samples": len(dataset),

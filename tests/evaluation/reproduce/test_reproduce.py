@@ -72,6 +72,8 @@ def test_the_plan_follows_the_papers_table() -> None:
         (["--threads", "0"], "threads=0: must be at least 1"),
         (["--workers", "-1"], "workers=-1: must be at least 0"),
         (["--time-limit", "0"], "time_limit=0.0: must be > 0"),
+        (["--seeds", "0,0"], "seeds=[0, 0]: expected distinct seeds >= 0"),
+        (["--seeds", "-1"], "seeds=[-1]: expected distinct seeds >= 0"),
     ],
 )
 def test_bad_settings_are_refused_naming_the_field(flags: list[str], message: str) -> None:
@@ -86,6 +88,23 @@ def test_training_threads_reach_the_train_command(tmp_path: Path) -> None:
     command = train_command(model, [tmp_path / "data"], settings, tmp_path / "out")
     assert "--steps 5200" in command and command.endswith("--threads 2")
     assert Settings().threads == 1
+
+
+def test_each_training_seed_is_a_model_of_every_configuration(tmp_path: Path) -> None:
+    settings = settings_from(reproduce_args(["--seeds", "0,2"]))
+    plans = models(settings, siglip=False)
+    assert [m.name for m in plans[:4]] == [
+        "bi-act-two-target", "bi-act-two-target-seed-2",
+        "bi-act-two-source", "bi-act-two-source-seed-2",
+    ]  # fmt: skip
+    assert [(m.seed, m.configuration) for m in plans[:2]] == [
+        (0, "bi-act-two-target"), (2, "bi-act-two-target"),
+    ]  # fmt: skip
+    assert len(plans) == 2 * len(models(Settings(), siglip=False))
+    command = train_command(plans[1], [tmp_path / "data"], settings, tmp_path / "out")
+    assert " --seed 2 " in command
+    with pytest.raises(SystemExit):
+        reproduce_args(["--seeds", "0,x"])  # argparse: "expected comma-separated integers"
 
 
 def test_models_are_built_as_bivla_train_builds_a_new_one() -> None:

@@ -38,9 +38,10 @@ def fakes(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> Fakes:
 
 def run(
     tmp_path: Path, out: str = "out", only: tuple[str, ...] = (), fresh: bool = False,
-    lines: list[str] | None = None,
+    lines: list[str] | None = None, settings: Settings | None = None,
 ) -> Reproduction:  # fmt: skip
-    options = Options(tmp_path / out, tmp_path / "results.md", quick_settings(),
+    settings = settings or quick_settings()
+    options = Options(tmp_path / out, tmp_path / "results.md", settings,
                       records=tmp_path / "records", only=only, fresh=fresh)  # fmt: skip
     reproduction = Reproduction(options, say=(lines if lines is not None else []).append)
     reproduction.run()
@@ -125,14 +126,39 @@ def test_a_new_recipe_default_retrains_every_model(fakes, tmp_path, monkeypatch)
     # as if a default of `bivla train` had changed in the code: no old training counts
     old = training.train_config
 
-    def shifted(settings: Settings) -> object:
-        return dataclasses.replace(old(settings), image_shift=2)
+    def shifted(settings: Settings, seed: int = 0) -> object:
+        return dataclasses.replace(old(settings, seed), image_shift=2)
 
     monkeypatch.setattr(training, "train_config", shifted)
     run(tmp_path)
     made = calls(fakes)
     assert made["collect"] == [] and len(made["train"]) == TRAINED
     assert len(made["eval"]) == EVALUATED
+
+
+def test_another_training_seed_trains_every_configuration_again_beside_the_first(
+    fakes, tmp_path
+) -> None:
+    run(tmp_path)
+    calls(fakes)
+    run(tmp_path, settings=quick_settings(seeds=(0, 1)))  # seed 0's records still count
+    made = calls(fakes)
+    assert made["collect"] == [] and len(made["train"]) == TRAINED
+    assert all(name.endswith("-seed-1") for name, _ in made["train"])
+    assert len(made["eval"]) == EVALUATED
+    records = RecordStore(tmp_path / "records")
+    first, second = (
+        records.get("train/bi-act-two-target"),
+        records.get("train/bi-act-two-target-seed-1"),
+    )
+    assert first is not None and second is not None
+    assert (first.key["seed"], second.key["seed"]) == (0, 1)
+    assert first.key["recipe"] == second.key["recipe"]  # the same recipe, another seed
+    page = (tmp_path / "results.md").read_text()
+    assert "bivla reproduce --quick --seeds 0,1" in page
+    assert "| Bi-ACT, seed 1 |" in page
+    # the fakes place every Up trial and no Down trial: 50 % each run
+    assert "- `bi-act-two-target`, seeds 0/1: 50 / 50; median 50, worst 50 (of 2 run)" in page
 
 
 def test_only_runs_the_stages_named_and_what_they_need(fakes, tmp_path) -> None:
