@@ -17,15 +17,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from services.evaluation.errors import EvaluationError
 from services.evaluation.report import ReportInputs, build_report, report_markdown
 from services.evaluation.trials.pool import PoolResult, run_trials
-from services.evaluation.trials.trial import (
-    EvaluationError,
-    TrialResult,
-    TrialSpec,
-    executor_report,
-    robot_settings,
-)
+from services.evaluation.trials.results import TrialResult, TrialSpec
+from services.evaluation.trials.trial import executor_report, robot_settings
 from services.evaluation.trials.worker import Job, describe
 
 MAX_BATCH = 64

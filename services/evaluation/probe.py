@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from bivla.joints import JOINT_NAMES, N_JOINTS
 from bivla.messages import ActionChunk, Observation
-from services.evaluation.trials.trial import EvaluationError
+from services.evaluation.errors import EvaluationError
 
 ANGLES: Final = slice(0, N_JOINTS)
 """Columns of a chunk row (and of ``follower[0]``) holding the joint angles, rad (gripper m)."""

@@ -41,7 +41,9 @@ def probe(args: argparse.Namespace) -> dict[str, Any]:
     """Run the probed trial; the JSON report."""
     gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     from services.evaluation.probe import ProbingPolicy, alternative_embeddings, probe_report
-    from services.evaluation.trials.trial import TrialRunner, TrialSpec, embed
+    from services.evaluation.trials.instructions import embed
+    from services.evaluation.trials.results import TrialSpec
+    from services.evaluation.trials.trial import TrialRunner
     from services.policy.inference import Policy
     from services.simulator.tasks import make_task
 

@@ -33,7 +33,7 @@ from typing import Any, Final
 
 from bivla.errors import BivlaError
 from services.evaluation.tally import COLUMNS, Rate, Tally, tally, tally_by_condition
-from services.evaluation.trials.trial import TrialResult
+from services.evaluation.trials.results import TrialResult
 
 SCHEMA: Final = "bivla-eval/1"
 TOP_KEYS: Final = (

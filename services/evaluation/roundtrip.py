@@ -49,7 +49,8 @@ def register(targets: argparse._SubParsersAction) -> None:
 
 def real_observation(policy: Any, task: str, condition: str = "up", seed: int = 100) -> Any:
     """The observation a lockstep robot sends at the start of a ``task`` episode."""
-    from services.evaluation.trials.trial import TrialRunner, TrialSpec
+    from services.evaluation.trials.results import TrialSpec
+    from services.evaluation.trials.trial import TrialRunner
 
     runner = TrialRunner(policy, task)
     try:

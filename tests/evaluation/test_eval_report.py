@@ -18,7 +18,7 @@ from services.evaluation.report import (
     check_report,
     report_markdown,
 )
-from services.evaluation.trials.trial import TrialResult
+from services.evaluation.trials.results import TrialResult
 
 UP, DOWN = "put ball upward", "put ball downward"
 INSTRUCTIONS = {"up": UP, "down": DOWN}

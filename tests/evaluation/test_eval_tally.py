@@ -9,7 +9,8 @@ import pytest
 
 from bivla.messages import Event, EventKind, Outcome
 from services.evaluation.tally import Rate, tally, tally_by_condition, wilson
-from services.evaluation.trials.trial import TrialResult, episode_summary
+from services.evaluation.trials.recorder import episode_summary
+from services.evaluation.trials.results import TrialResult
 from services.simulator.judge import Judge, SimState
 from services.simulator.layout import BALL_RADIUS
 

@@ -12,13 +12,14 @@ import torch
 from bivla.cli.main import main
 from bivla.messages import ActionChunk, Frame, Observation
 from bivla.messages.robot import FrameEncoding
+from services.evaluation.errors import EvaluationError
 from services.evaluation.probe import (
     ProbingPolicy,
     alternative_embeddings,
     gap_summary,
     probe_report,
 )
-from services.evaluation.trials.trial import EvaluationError, embed
+from services.evaluation.trials.instructions import embed
 
 UP, DOWN = "put ball upward", "put ball downward"
 

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from services.evaluation.reproduce.plan import ModelPlan, Settings
-from services.evaluation.trials.trial import embed
+from services.evaluation.trials.instructions import embed
 
 OFFSETS = 10
 """DABI offsets (all ten: 10x augmentation, as the paper)."""

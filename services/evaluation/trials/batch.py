@@ -19,13 +19,9 @@ from typing import Any
 
 from bivla.errors import BivlaError
 from bivla.messages import ActionChunk, Observation
-from services.evaluation.trials.trial import (
-    EvaluationError,
-    TrialResult,
-    TrialRunner,
-    TrialSpec,
-    deal,
-)
+from services.evaluation.errors import EvaluationError
+from services.evaluation.trials.results import TrialResult, TrialSpec, deal
+from services.evaluation.trials.trial import TrialRunner
 
 
 class SlotsStopped(Exception):  # a control-flow signal, not an error to report

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Final
 
 from bivla.errors import BivlaError
-from services.evaluation.trials.trial import TrialResult, TrialSpec, deal
+from services.evaluation.trials.results import TrialResult, TrialSpec, deal
 from services.evaluation.trials.worker import Job, run_job
 
 GRACE_S: Final = 5.0

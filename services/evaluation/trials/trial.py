@@ -4,206 +4,32 @@ The sequence is the one ``bivla run`` sends over the network (reset(task, condit
 set_instruction, start("autonomous"), wait for the outcome), carried out by calling
 ``Robot.execute`` and ``Robot.tick`` from this thread, which is the robot's loop thread here.
 Chunks come from :class:`LocalPolicyLink` (``Policy.predict`` directly) and the instruction
-embedding from the checkpoint's text encoder, loaded in this process. :class:`TrialRecorder`
-is the robot's :class:`~services.controller.robot.ports.Outputs`: it keeps the events (phases,
-outcome), joint angles downsampled for plots, and the frames of the trials chosen for video.
+embedding from the checkpoint's text encoder, loaded in this process
+(:mod:`services.evaluation.trials.instructions`). A
+:class:`~services.evaluation.trials.recorder.TrialRecorder` is the robot's
+:class:`~services.controller.robot.ports.Outputs`.
 
 Times: sim seconds since the episode started unless said otherwise (``wall_s``: wall clock).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import threading
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Final
 
-import numpy as np
-
 from bivla.errors import BivlaError, RequestError
-from bivla.messages import (
-    ActionChunk,
-    ControlAction,
-    ControlRequest,
-    Event,
-    EventKind,
-    Frame,
-    JointSample,
-    Observation,
-    Outcome,
-    RobotMode,
-)
+from bivla.messages import ActionChunk, ControlAction, ControlRequest, Observation, RobotMode
+from services.evaluation.errors import EvaluationError
+from services.evaluation.trials.instructions import embed
 from services.evaluation.trials.lifts import FirstLift
+from services.evaluation.trials.recorder import JOINT_EVERY, TrialRecorder, episode_summary
+from services.evaluation.trials.results import TrialResult, TrialSpec
 
-JOINT_EVERY: Final = 50
-"""Keep one joint sample in this many (1 kHz -> 20 Hz) for the plots."""
-VIDEO_EVERY: Final = 4
-"""Keep one camera frame in this many (100 Hz -> 25 fps) for the videos."""
 GRACE_S: Final = 5.0
 """Sim seconds past the time limit after which a trial that has not ended is stopped."""
 TICK_S: Final = 0.001
-
-
-class EvaluationError(BivlaError):
-    """An evaluation could not run (bad job, robot refused a command, worker failed)."""
-
-
-@dataclass(frozen=True)
-class TrialSpec:
-    """One trial: the scene (``condition``, ``seed``), the instruction given, and where to
-    write its video (``None``: no video)."""
-
-    condition: str
-    seed: int
-    instruction: str
-    video: str | None = None
-
-    def to_json(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_json(cls, data: dict[str, Any]) -> TrialSpec:
-        return cls(
-            str(data["condition"]), int(data["seed"]), str(data["instruction"]), data.get("video")
-        )
-
-
-def deal(specs: Sequence[TrialSpec], count: int) -> list[list[TrialSpec]]:
-    """Split ``specs`` round robin over at most ``count`` non-empty lists."""
-    count = max(1, min(count, len(specs)))
-    return [list(specs[i::count]) for i in range(count)]
-
-
-@dataclass
-class Trajectory:
-    """Joint angles (rad; m for the gripper) at ``t`` (s): ``follower`` and ``leader`` (T, 5)."""
-
-    t: list[float] = field(default_factory=list)
-    follower: list[list[float]] = field(default_factory=list)
-    leader: list[list[float]] = field(default_factory=list)
-
-    def to_json(self) -> dict[str, Any]:
-        return {"t": self.t, "follower": self.follower, "leader": self.leader}
-
-    @classmethod
-    def from_json(cls, data: dict[str, Any]) -> Trajectory:
-        return cls(list(data["t"]), list(data["follower"]), list(data["leader"]))
-
-
-@dataclass
-class TrialResult:
-    """What one trial gave.
-
-    Attributes:
-        condition, seed, instruction: the trial's spec. outcome: ``success``, ``dropped``,
-            ``timeout``, ``fault`` or ``stopped``. phases: phase -> time reached, s.
-        duration_s: episode length, sim s. wall_s: wall time of the trial, s.
-        watchdog: watchdog reasons, in order. fault: the fault reason ("" if none).
-        policy_errors: chunk requests the policy refused. final_ball_xy: where the ball to
-            move lay at the end, m. in_target_of: conditions whose target holds it then.
-        video: the mp4 written, or ``None``. joints: downsampled joint angles (plots).
-        runtime: the inference runtime that answered its chunks (``openvino``, ``torch``; ""
-            for a policy without one, e.g. the replay policy). first_lifted: the first ball
-            lifted clear of the table (``ball``, a distractor's name) or ``None``.
-    """
-
-    condition: str
-    seed: int
-    instruction: str
-    outcome: str
-    phases: dict[str, float]
-    duration_s: float
-    wall_s: float
-    watchdog: list[str] = field(default_factory=list)
-    fault: str = ""
-    policy_errors: int = 0
-    final_ball_xy: list[float] = field(default_factory=list)
-    in_target_of: list[str] = field(default_factory=list)
-    video: str | None = None
-    joints: Trajectory | None = None
-    runtime: str = ""
-    first_lifted: str | None = None
-
-    def to_json(self, with_joints: bool = False) -> dict[str, Any]:
-        data = {k: v for k, v in dataclasses.asdict(self).items() if k != "joints"}
-        if with_joints and self.joints is not None:
-            data["joints"] = self.joints.to_json()
-        return data
-
-    @classmethod
-    def from_json(cls, data: dict[str, Any]) -> TrialResult:
-        names = {f.name for f in dataclasses.fields(cls)}
-        values = {k: v for k, v in data.items() if k in names and k != "joints"}
-        joints = data.get("joints")
-        return cls(**values, joints=Trajectory.from_json(joints) if joints else None)
-
-
-class TrialRecorder:
-    """The robot's outputs during evaluation: events, 20 Hz joints, frames for one video."""
-
-    def __init__(self, joint_every: int = JOINT_EVERY, video_every: int = VIDEO_EVERY) -> None:
-        self.joint_every = joint_every
-        self.video_every = video_every
-        self.events: list[Event] = []
-        self.trajectory = Trajectory()
-        self.frames: list[Frame] = []
-        self.keep_frames = False
-        self._start: float | None = None
-
-    def begin(self, keep_frames: bool) -> None:
-        """Forget the previous trial; keep camera frames this time when ``keep_frames``."""
-        self.events, self.trajectory, self.frames = [], Trajectory(), []
-        self.keep_frames, self._start = keep_frames, None
-
-    def joints(self, sample: JointSample) -> None:
-        if sample.episode is None or sample.seq % self.joint_every:
-            return
-        if self._start is None:
-            self._start = sample.time
-        self.trajectory.t.append(round(sample.time - self._start, 4))
-        self.trajectory.follower.append([round(float(v), 5) for v in sample.follower[0]])
-        self.trajectory.leader.append([round(float(v), 5) for v in sample.leader[0]])
-
-    def wants_frame(self, seq: int) -> bool:
-        """Whether camera frame ``seq`` goes into this trial's video (the frame source draws
-        the others only when an observation needs them)."""
-        return self.keep_frames and seq % self.video_every == 0
-
-    def frame(self, frame: Frame) -> None:
-        if frame.episode is not None and self.wants_frame(frame.seq):
-            self.frames.append(frame)
-
-    def event(self, event: Event) -> None:
-        self.events.append(event)
-
-
-def episode_summary(events: list[Event], episode: str) -> dict[str, Any]:
-    """Phases (s after the start), outcome, duration, watchdog and fault reasons of
-    ``episode`` from the robot's events (as :class:`bivla.robot_client.RobotClient` reads them)."""
-    start, summary = (
-        0.0,
-        {"phases": {}, "outcome": None, "duration_s": 0.0, "watchdog": [], "fault": ""},
-    )
-    for event in events:
-        if event.episode != episode:
-            continue
-        if event.kind is EventKind.EPISODE_STARTED:
-            start = event.time
-        elif event.kind is EventKind.PHASE and event.phase is not None:
-            summary["phases"][event.phase.value] = round(event.time - start, 3)
-        elif event.kind is EventKind.WATCHDOG:
-            summary["watchdog"].append(event.reason)
-        elif event.kind is EventKind.FAULT:
-            summary["fault"] = event.reason
-        elif event.kind is EventKind.EPISODE_ENDED:
-            summary["outcome"] = event.outcome.value if event.outcome else "unknown"
-            summary["duration_s"] = float(event.detail.get("duration", 0.0))
-            if event.outcome is Outcome.FAULT and not summary["fault"]:
-                summary["fault"] = event.reason  # e.g. a hold past hold_timeout_s
-    return summary
 
 
 class LocalPolicyLink:
@@ -234,40 +60,6 @@ class LocalPolicyLink:
             self.errors += 1
             self.last_error = str(exc)
             raise
-
-
-_ENCODERS: dict[str, Any] = {}
-"""Text encoders loaded in this process, by name (loading one takes seconds)."""
-_EMBEDDINGS: dict[tuple[str, str], np.ndarray] = {}
-"""(encoder, text) -> embedding, resolved once per process."""
-_ENCODERS_LOCK = threading.Lock()
-
-
-def embed(encoder: str, text: str) -> np.ndarray:
-    """The ``(D,)`` float32 embedding of ``text`` by ``encoder``, as the language service gives:
-    from the embeddings stored on disk (:mod:`services.language.stored`) when known there, so a
-    worker loads the encoder only for a new instruction.
-
-    Raises:
-        services.language.errors.MissingWeightsError / UnknownEncoderError: no such encoder
-            or no weights for it on this machine.
-    """
-    from services.language.stored import embed_stored
-
-    with _ENCODERS_LOCK:  # trial slots share them (services.evaluation.trials.batch)
-        if (encoder, text) not in _EMBEDDINGS:
-            vector = embed_stored(encoder, [text], lambda: _encoder(encoder))[0].copy()
-            vector.flags.writeable = False  # shared by every trial of this process
-            _EMBEDDINGS[encoder, text] = vector
-        return _EMBEDDINGS[encoder, text]
-
-
-def _encoder(name: str) -> Any:
-    if name not in _ENCODERS:
-        from services.language.encoders import create_encoder
-
-        _ENCODERS[name] = create_encoder(name)
-    return _ENCODERS[name]
 
 
 EXECUTOR_FIELDS: Final = ("requery_s", "ensemble", "ensemble_m", "latency_factor")

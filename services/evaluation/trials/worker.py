@@ -19,7 +19,8 @@ from types import FrameType
 from typing import Any
 
 from bivla.errors import BivlaError
-from services.evaluation.trials.trial import TrialResult, TrialRunner, TrialSpec
+from services.evaluation.trials.results import TrialResult, TrialSpec
+from services.evaluation.trials.trial import TrialRunner
 from services.simulator import gl
 
 log = logging.getLogger("bivla.eval.worker")

@@ -13,7 +13,7 @@ import pytest
 from services.evaluation.report import ReportInputs, build_report
 from services.evaluation.reproduce import stages as reproduce_module
 from services.evaluation.reproduce.plan import EVAL_SEED
-from services.evaluation.trials.trial import TrialResult
+from services.evaluation.trials.results import TrialResult
 
 
 class Fakes:

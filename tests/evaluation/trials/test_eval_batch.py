@@ -11,7 +11,8 @@ import pytest
 
 from bivla.messages import ActionChunk, Frame, FrameEncoding, Observation
 from services.evaluation.trials.batch import BatchedPolicy, SlotsStopped, run_side_by_side
-from services.evaluation.trials.trial import TrialRunner, TrialSpec
+from services.evaluation.trials.results import TrialSpec
+from services.evaluation.trials.trial import TrialRunner
 from services.policy.errors import ObservationError
 
 ROOT = Path(__file__).resolve().parents[3]

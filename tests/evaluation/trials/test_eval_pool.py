@@ -14,7 +14,7 @@ import pytest
 
 from services.evaluation.report import check_report
 from services.evaluation.trials.pool import deal, run_trials
-from services.evaluation.trials.trial import TrialSpec
+from services.evaluation.trials.results import TrialSpec
 from services.evaluation.trials.worker import Job
 
 pytestmark = pytest.mark.slow  # every worker imports torch and mujoco: seconds each

@@ -7,14 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from services.evaluation.errors import EvaluationError
 from services.evaluation.evaluate import EvalConfig, plan_trials
-from services.evaluation.trials.trial import (
-    EvaluationError,
-    TrialRecorder,
-    TrialRunner,
-    TrialSpec,
-    robot_settings,
-)
+from services.evaluation.trials.recorder import TrialRecorder
+from services.evaluation.trials.results import TrialSpec
+from services.evaluation.trials.trial import TrialRunner, robot_settings
 
 
 def test_plan_runs_every_condition_with_seeds_from_the_first(tmp_path: Path) -> None:
