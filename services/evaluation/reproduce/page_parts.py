@@ -77,11 +77,16 @@ def plan_section(progress: Progress, command: str) -> str:
     s, stages = progress.settings, progress.stages
     count = {k: sum(st.kind == k for st in stages) for k in ("collect", "train", "eval")}
     swaps = sum(st.swap for st in stages)
+    configs = len({st.model.configuration for st in stages if st.model is not None})
+    trainings = f"{configs} training configurations"
+    if len(s.seeds) > 1:
+        seeds = ", ".join(str(seed) for seed in s.seeds)
+        trainings += f" x {len(s.seeds)} training seeds ({seeds}): {count['train']} trainings"
     limit = f"{s.time_limit:g} s" if s.time_limit else "the task's 20 s"
     lines = [
         "## The plan\n",
         f"As `services/evaluation/reproduce/plan.py` has it: {count['collect']} datasets, "
-        f"{count['train']} training configurations, {count['eval']} evaluations "
+        f"{trainings}, {count['eval']} evaluations "
         f"({swaps} of them the instruction swap). Models trained on one task are evaluated on "
         "that task (Two-Source models also on Three-ball, whose distractor balls they never "
         f"saw); Mix on all three. Settings: DABI x{OFFSETS}, {s.steps} training steps x batch "

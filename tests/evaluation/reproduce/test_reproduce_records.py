@@ -157,6 +157,7 @@ def test_another_training_seed_trains_every_configuration_again_beside_the_first
     page = (tmp_path / "results.md").read_text()
     assert "bivla reproduce --quick --seeds 0,1" in page
     assert "| Bi-ACT, seed 1 |" in page
+    assert "8 training configurations x 2 training seeds (0, 1): 16 trainings" in page
     # the fakes place every Up trial and no Down trial: 50 % each run
     assert "- `bi-act-two-target`, seeds 0/1: 50 / 50; median 50, worst 50 (of 2 run)" in page
 

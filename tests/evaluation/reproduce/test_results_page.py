@@ -44,7 +44,9 @@ def test_the_page_names_its_command_and_the_plan() -> None:
     assert "8 training configurations" in text and "all three tasks" not in text
 
 
-@pytest.mark.parametrize("flags", [[], ["--trials", "20", "--steps", "5200", "--threads", "2"]])
+@pytest.mark.parametrize(
+    "flags", [[], ["--trials", "20", "--steps", "5200", "--threads", "2"], ["--seeds", "0,1,2"]]
+)
 def test_the_page_command_round_trips(flags: list[str], tmp_path: Path) -> None:
     page = write_page(tmp_path / "p.md", RecordStore(Path("results/reproduce")),
                       settings_from(reproduce_args(flags)))  # fmt: skip
