@@ -25,6 +25,33 @@ NATIVE_SIZE: Final = (360, 640)
 """Native image size (height, width) in pixels."""
 
 
+def project(
+    workcell: Workcell, camera: str, point: NDArray[np.float64], size: tuple[int, int]
+) -> tuple[float, float] | None:
+    """Where world ``point`` (3,) m lies in camera role ``camera``'s image of ``size``
+    (height, width) px: ``(x, y)`` px from the top-left corner (x right, y down, as the images
+    :class:`Cameras` renders), or ``None`` when it is behind the camera. Uses the camera's pose
+    in ``workcell.data``, so the kinematics must be current.
+
+    Raises:
+        UnknownNameError: not a camera role.
+    """
+    if camera not in CAMERAS:
+        raise UnknownNameError(f"unknown camera {camera!r}; known: {sorted(CAMERAS)}")
+    name = CAMERAS[camera]
+    pose = workcell.data.camera(name)
+    # MuJoCo cameras look down their -z axis, x right and y up in the image
+    local = pose.xmat.reshape(3, 3).T @ (np.asarray(point, dtype=np.float64) - pose.xpos)
+    if local[2] >= 0:
+        return None
+    height, width = size
+    focal = 0.5 * height / np.tan(np.radians(workcell.model.camera(name).fovy[0]) / 2)
+    return (
+        float(width / 2 + focal * local[0] / -local[2]),
+        float(height / 2 - focal * local[1] / -local[2]),
+    )
+
+
 class Cameras:
     """Renders the workcell's cameras at ``size`` (height, width) px; use as a context manager
     (or call :meth:`close`) to free the GL context."""

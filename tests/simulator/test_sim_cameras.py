@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.simulator.cameras import Cameras
+from services.simulator.cameras import Cameras, project
 from services.simulator.errors import UnknownNameError
 from services.simulator.tasks import make_task
 from services.simulator.workcell import Workcell
@@ -72,3 +72,24 @@ def test_a_view_taken_now_draws_the_same_pixels_later(cell: Workcell) -> None:
         cell.forward()
     np.testing.assert_array_equal(now, later)
     assert np.abs(moved.astype(int) - now.astype(int)).sum() > 0
+
+
+@pytest.mark.parametrize("size", [(126, 224), (360, 640)])
+def test_a_ball_projects_onto_its_own_pixels(cell: Workcell, size: tuple[int, int]) -> None:
+    with Cameras(cell, size) as cameras:
+        image = cameras.render("overhead").astype(int)
+    for name in cell.ball_names():
+        where = project(cell, "overhead", cell.ball(name).pos, size)
+        assert where is not None
+        x, y = (round(v) for v in where)
+        red, green, _ = image[y, x]
+        assert red - green > 80, (name, where, image[y, x])  # the orange ball, not the table
+        far_red, far_green, _ = image[y, min(x + size[1] // 8, size[1] - 1)]
+        assert far_red - far_green < 80  # and beside it, not orange: the point is the ball
+
+
+def test_a_point_behind_a_camera_projects_nowhere(cell: Workcell) -> None:
+    behind = cell.data.camera("overhead").xpos + np.array([0.0, 0.0, 0.3])  # above it
+    assert project(cell, "overhead", behind, (90, 160)) is None
+    with pytest.raises(UnknownNameError):
+        project(cell, "side", behind, (90, 160))
