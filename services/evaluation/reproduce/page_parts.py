@@ -3,6 +3,8 @@ the plan, what each row is, the instruction swap and the cost table."""
 
 from __future__ import annotations
 
+import itertools
+import shlex
 import statistics
 from typing import Any
 
@@ -232,15 +234,29 @@ def cost_section(progress: Progress) -> str:
     return "\n".join(lines)
 
 
+def portable_command(record: StageRecord) -> str:
+    """``record.command`` with the run's output folder (its ``run_command``'s ``--out``) as
+    ``OUT``, so the page names no folder of the machine that ran it."""
+    try:
+        words = shlex.split(record.run_command)
+    except ValueError:
+        return record.command
+    out = next((b for a, b in itertools.pairwise(words) if a == "--out"), None)
+    if out is None:
+        out = "runs/reproduce"  # the default of --out
+    return record.command.replace(out.rstrip("/") + "/", "OUT/")
+
+
 def commands_section(progress: Progress, command: str) -> str:
     """The command behind every stage done (as its record has it)."""
     lines = [
         "## How these numbers were made\n",
         f"Whole run: `{command}`. Each stage done ran the equivalent of (`bivla collect` with a "
-        "router and `bivla robot --clock lockstep` running):\n",
+        "router and `bivla robot --clock lockstep` running; `OUT`: the run's output folder, "
+        "`--out`):\n",
     ]
     done = [(s, r) for s in progress.stages if (r := progress.record(s)) is not None]
-    lines += [f"- `{stage.name}`: `{record.command}`" for stage, record in done]
+    lines += [f"- `{stage.name}`: `{portable_command(record)}`" for stage, record in done]
     if not done:
         lines.append("- none yet")
     return "\n".join(lines) + "\n"

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from services.evaluation.reproduce.page_parts import portable_command
 from services.evaluation.reproduce.provenance import (
     TRAIN_LOG_ROWS,
     code_commit,
@@ -129,3 +130,19 @@ def test_report_paths_under_the_output_folder_become_relative(tmp_path: Path) ->
         "videos": ["eval/m/v.mp4"], "policy": {"path": "ck"},
         "trials": [{"video": None, "seed": 3}], "task": "two-target",
     }  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("run_command", "command", "shown"),
+    [
+        ("bivla reproduce --out /tmp/x/run --workers 1",
+         "bivla eval --policy /tmp/x/run/checkpoints/m", "bivla eval --policy OUT/checkpoints/m"),
+        ("bivla reproduce", "bivla train --out runs/reproduce/checkpoints/m",
+         "bivla train --out OUT/checkpoints/m"),  # the default --out
+        ("bivla reproduce --out '/a b'", "bivla collect --out /elsewhere/d",
+         "bivla collect --out /elsewhere/d"),  # not under OUT: as it was
+        ("bivla reproduce --out 'unclosed", "bivla train --out x/y", "bivla train --out x/y"),
+    ],
+)  # fmt: skip
+def test_the_page_shows_a_stage_command_under_out(run_command, command, shown) -> None:
+    assert portable_command(record(run_command=run_command, command=command)) == shown
