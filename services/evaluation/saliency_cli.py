@@ -1,6 +1,7 @@
-"""``bivla saliency``: which image regions a policy's first chunk of a scene depends on, under
-each instruction. The scene is reset as an evaluation trial would (lockstep robot, this
-process); each patch of each camera image is occluded in turn and the chunk predicted again
+"""``bivla saliency``: which image regions a policy's chunk of a scene depends on, under each
+instruction: the first chunk, or the one ``--at`` S sim s in (the policy driving until then).
+The scene is reset as an evaluation trial would (lockstep robot, this process); each patch of
+each camera image is occluded in turn and the chunk predicted again
 (services/evaluation/saliency.py). Writes one PNG per instruction and camera (the policy's
 image with the map over it, one colour scale for all) and saliency.json, and prints the peak
 of each map and its value at every ball (Three-ball: does the policy look at a distractor?)."""
@@ -14,6 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from services.evaluation.errors import EvaluationError
 from services.simulator import gl
 
 
@@ -29,23 +31,29 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--instruction", action="append", default=None, metavar="TEXT",
                    help="an instruction to map under (repeat; default: each of the task's; "
                    "Bi-ACT: none)")  # fmt: skip
+    p.add_argument("--at", type=float, default=0.0, metavar="S",
+                   help="sim s into the episode, the policy driving under the scene's own "
+                   "instruction until then (default 0: the first chunk)")  # fmt: skip
     p.add_argument("--patch", type=int, default=16, help="occluding patch side, px (default 16)")
     p.add_argument("--stride", type=int, default=8, help="step between patches, px (default 8)")
     p.add_argument("--out", type=Path, required=True, help="folder for the PNGs and saliency.json")
     p.set_defaults(func=run)
 
 
-def scene_inputs(policy: Any, task: str, condition: str, seed: int) -> tuple[Any, dict]:
-    """The observation a lockstep robot sends at the start of the episode, and each ball's
-    pixel in each of the policy's cameras (``None``: out of view)."""
+def scene_inputs(
+    policy: Any, task: str, condition: str, seed: int, at_s: float = 0.0
+) -> tuple[Any, dict]:
+    """The observation ``at_s`` sim s into the episode (0: as reset; later, the policy has
+    driven until then), and each ball's pixel then in each of the policy's cameras (``None``:
+    out of view)."""
     from services.evaluation.trials.results import TrialSpec
     from services.evaluation.trials.trial import TrialRunner
     from services.simulator.cameras import project
 
     runner = TrialRunner(policy, task)
     try:
-        runner.reset(TrialSpec(condition, seed, runner.task.instruction(condition)))
-        observation = runner.robot.build_observation(0.0, 1)
+        spec = TrialSpec(condition, seed, runner.task.instruction(condition))
+        observation = runner.observe_at(spec, at_s)
         workcell = runner.robot.scene.workcell
         width, height = policy.config.image_size
         balls = {
@@ -85,7 +93,7 @@ def saliency(args: argparse.Namespace) -> dict[str, Any]:
     from services.policy.inference import Policy
 
     policy = Policy.load(args.policy)
-    observation, balls = scene_inputs(policy, args.task, args.condition, args.seed)
+    observation, balls = scene_inputs(policy, args.task, args.condition, args.seed, args.at)
     state, images, _ = policy.prepare(observation)
     maps, report = {}, []
     for text, embedding in instructions(policy, args.task, args.instruction).items():
@@ -104,7 +112,7 @@ def saliency(args: argparse.Namespace) -> dict[str, Any]:
                            "xs": list(occlusion.xs), "ys": list(occlusion.ys)})  # fmt: skip
     _write_pngs(args.out, images, maps, list(policy.config.cameras))
     return {"policy": str(args.policy), "task": args.task, "condition": args.condition,
-            "seed": args.seed, "patch": args.patch, "stride": args.stride,
+            "seed": args.seed, "at_s": observation.time, "patch": args.patch, "stride": args.stride,
             "runtime": policy.runtime.name, "ball_pixels": balls, "maps": report}  # fmt: skip
 
 
@@ -126,7 +134,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"bivla saliency: --patch and --stride must be >= 1, got {args.patch} and "
               f"{args.stride}", file=sys.stderr)  # fmt: skip
         return 2
-    report = saliency(args)
+    try:
+        report = saliency(args)
+    except EvaluationError as exc:
+        print(f"bivla saliency: {exc}", file=sys.stderr)
+        return 1
     (args.out / "saliency.json").write_text(json.dumps(report, indent=1) + "\n")
     for entry in report["maps"]:
         print(f"{entry['instruction'] or 'no instruction'!r} {entry['line']}")

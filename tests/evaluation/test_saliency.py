@@ -18,6 +18,8 @@ from services.evaluation.saliency import (
     occlusion_map,
     origins,
 )
+from services.evaluation.trials.results import TrialSpec
+from services.evaluation.trials.trial import TrialRunner
 
 ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = ROOT / "checkpoints" / "bi-vla-default"
@@ -97,6 +99,25 @@ def test_saliency_maps_the_shipped_policy_on_a_three_ball_scene(tmp_path: Path) 
     up = overhead["ball"][1] < overhead["distractor1"][1]  # Up's ball on the upper source
     assert up
     assert "overhead: peak" in result.stdout and "distractor1" in result.stdout
+    later = bivla("saliency", "--policy", str(SHIPPED), "--task", "three-ball", "--condition",
+                  "up", "--seed", "3", "--at", "0.5", "--patch", "45", "--stride", "45",
+                  "--out", str(tmp_path / "later"))  # fmt: skip
+    assert later.returncode == 0, later.stderr[-3000:]
+    moved = json.loads((tmp_path / "later" / "saliency.json").read_text())
+    assert (report["at_s"], moved["at_s"]) == (0.0, 0.5)
+    assert moved["ball_pixels"]["gripper"] != report["ball_pixels"]["gripper"]  # the arm moved
     bad = bivla("saliency", "--policy", str(SHIPPED), "--task", "three-ball", "--condition",
                 "up", "--patch", "0", "--out", str(out))  # fmt: skip
     assert bad.returncode == 2 and "--patch and --stride must be >= 1" in bad.stderr
+
+
+@pytest.mark.slow  # a real scene and robot
+def test_a_moment_after_the_episode_ended_is_refused(tiny_bi_act: Path) -> None:
+    runner = TrialRunner(tiny_bi_act, "two-target", time_limit=0.2)
+    try:
+        with pytest.raises(EvaluationError, match=r"the episode ended .* before 1 s"):
+            runner.observe_at(TrialSpec("up", 0, "put ball upward"), 1.0)
+        first = runner.observe_at(TrialSpec("up", 0, "put ball upward"), 0.0)
+        assert first.time == 0.0 and first.overhead.data  # the scene as reset, framed
+    finally:
+        runner.close()

@@ -161,6 +161,30 @@ class TrialRunner:
             result.video = str(write_trial_video(Path(spec.video), self.recorder.frames, caption))
         return result
 
+    def observe_at(self, spec: TrialSpec, at_s: float) -> Observation:
+        """The observation ``at_s`` sim s into ``spec``'s episode, the policy driving until
+        then (``0``: the scene as reset, before the start); for probes of one moment. The
+        episode is left running: reset or close next.
+
+        Raises:
+            EvaluationError: the robot refused the reset or the start, or the episode ended
+                before ``at_s``.
+        """
+        self.reset(spec)
+        if at_s <= 0:
+            return self.robot.build_observation(0.0, 1)
+        self.recorder.begin(keep_frames=False)
+        self._command(ControlAction.START, ControlRequest(mode=RobotMode.AUTONOMOUS))
+        workcell = self.robot.scene.workcell
+        start = workcell.time
+        while workcell.time - start < at_s - TICK_S / 2:
+            if self.robot.episode is None:
+                raise EvaluationError(
+                    f"the episode ended {workcell.time - start:.2f} s in, before {at_s:g} s"
+                )
+            self.robot.tick()
+        return self.robot.build_observation(round(workcell.time - start, 3), 1)
+
     def _result(self, spec: TrialSpec, episode: str, wall_s: float, errors: int) -> TrialResult:
         """The result of the episode that just ended, from the recorder and the scene."""
         summary = episode_summary(self.recorder.events, episode)
