@@ -118,16 +118,22 @@ class OpenVinoRuntime:
     def _request(self, batch: int) -> Any:
         key = (str(self._graph), self._stamp, batch, self.threads, self.precision)
         with _COMPILED_LOCK:
-            if key not in _COMPILED:
-                model = self._model.clone()
-                model.reshape({p.get_any_name(): [batch, *list(p.get_partial_shape())[1:]]
-                               for p in model.inputs})  # fmt: skip
-                with export_lock(self.folder):  # its CACHE_DIR blob is written in place
-                    compiled = self._ov.Core().compile_model(model, "CPU", self._settings())
+            compiled = _COMPILED.get(key)
+        if compiled is None:
+            # the export lock first, as open_openvino takes it (one lock order: no deadlock)
+            with export_lock(self.folder), _COMPILED_LOCK:  # CACHE_DIR blobs: written in place
+                compiled = _COMPILED.get(key) or self._compile(batch)
                 _COMPILED[key] = compiled
+        with _COMPILED_LOCK:
             if batch not in self._requests:  # one request per runtime: its own output buffer
-                self._requests[batch] = _COMPILED[key].create_infer_request()
+                self._requests[batch] = compiled.create_infer_request()
             return self._requests[batch]
+
+    def _compile(self, batch: int) -> Any:
+        model = self._model.clone()
+        model.reshape({p.get_any_name(): [batch, *list(p.get_partial_shape())[1:]]
+                       for p in model.inputs})  # fmt: skip
+        return self._ov.Core().compile_model(model, "CPU", self._settings())
 
     def _settings(self) -> dict[str, Any]:
         """The CPU plugin's settings: with OpenVINO's compiled-model cache in the export's

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 from policy_helpers import tiny_config
 
 from services.policy.checkpoint import save_checkpoint
@@ -96,3 +97,38 @@ def test_two_processes_opening_a_new_checkpoint_together_build_one_export(
     assert logs.count("exporting the policy for OpenVINO") == 1, logs  # the other one waited
     assert "rebuilding" not in logs and "WARNING" not in logs, logs
     assert len([p for p in cache.iterdir() if not p.name.startswith(".")]) == 1
+
+
+@pytest.mark.slow  # an OpenVINO conversion
+def test_a_compile_beside_an_export_being_built_does_not_deadlock(tmp_path: Path) -> None:
+    """One thread builds a new export (holding its lock, then compiling under it) while
+    another compiles a new batch size of a runtime already open: the two take the locks in
+    one order."""
+    from services.policy.inference import Policy
+
+    cache, config = tmp_path / "cache", tiny_config()
+    for seed, name in enumerate(("ready", "new")):
+        torch.manual_seed(seed)  # other weights: another export
+        save_checkpoint(tmp_path / name, BiVLAModel(config), config, STATS, step=0)
+    ready = Policy.load(tmp_path / "ready", runtime="openvino", cache_root=cache)
+    width, height = config.image_size
+    inputs = (np.zeros((4, config.state_dim), np.float32),
+              np.zeros((4, len(config.cameras), 3, height, width), np.float32),
+              np.zeros((4, config.text_dim), np.float32))  # fmt: skip
+    done: list[str] = []
+
+    def load_new() -> None:
+        policy = Policy.load(tmp_path / "new", runtime="openvino", cache_root=cache)
+        done.append(policy.runtime.name)
+
+    def run_batch_4() -> None:  # a batch size not compiled yet: a compile of its own
+        done.append(str(ready.runtime.run(*inputs).shape))
+
+    loader = threading.Thread(target=load_new, daemon=True)
+    loader.start()
+    time.sleep(0.3)  # converting now, under the new export's lock
+    runner = threading.Thread(target=run_batch_4, daemon=True)
+    runner.start()
+    loader.join(timeout=60)  # a deadlock leaves both waiting: ~13 s otherwise
+    runner.join(timeout=10)
+    assert sorted(done) == sorted(["openvino", str((4, config.chunk_size, 15))])
