@@ -151,22 +151,35 @@ def chunk_summary(results: list[Any]) -> dict[str, Any]:
 
 def _ball(detail: dict[str, Any]) -> dict[str, Any]:
     """Where the episode left the ball: ``final_ball_xy`` (m) and ``ball_in`` (the conditions
-    whose target holds it; empty when none)."""
+    whose target holds it; empty when none); and ``first_lifted``, the first ball lifted
+    (``None``: none), where the robot reports it."""
     if "ball_x" not in detail:  # a robot from before these figures
         return {}
     names = str(detail.get("ball_in", ""))
-    return {"final_ball_xy": [detail["ball_x"], detail["ball_y"]],
-            "ball_in": names.split(",") if names else []}  # fmt: skip
+    figures = {"final_ball_xy": [detail["ball_x"], detail["ball_y"]],
+               "ball_in": names.split(",") if names else []}  # fmt: skip
+    if "first_lifted" in detail:
+        figures["first_lifted"] = str(detail["first_lifted"]) or None
+    return figures
 
 
 def ball_tally(episodes: list[dict[str, Any]]) -> dict[str, int]:
     """Episodes per target the ball ended in (``none``: in no target; ``unknown``: no
     figure)."""
+    keys = [None if e.get("ball_in") is None else ",".join(e["ball_in"]) for e in episodes]
+    return _count(keys)
+
+
+def lift_tally(episodes: list[dict[str, Any]]) -> dict[str, int]:
+    """Episodes per first ball lifted (``none``: none lifted; ``unknown``: not reported)."""
+    return _count([e["first_lifted"] or "" if "first_lifted" in e else None for e in episodes])
+
+
+def _count(keys: list[str | None]) -> dict[str, int]:
     tally: dict[str, int] = {}
-    for episode in episodes:
-        where = episode.get("ball_in")
-        key = "unknown" if where is None else ",".join(where) or "none"
-        tally[key] = tally.get(key, 0) + 1
+    for key in keys:
+        name = "unknown" if key is None else key or "none"
+        tally[name] = tally.get(name, 0) + 1
     return dict(sorted(tally.items()))
 
 
@@ -180,13 +193,17 @@ def _report(args: argparse.Namespace, results: list[Any]) -> None:
     report = {"task": args.task, "condition": args.condition, "clock": args.clock,
               "policy": str(args.policy) if args.policy else "running services",
               "rates": summary(results), "chunks": chunk_summary(results),
-              "ball_in": ball_tally(episodes), "episodes": episodes}  # fmt: skip
+              "ball_in": ball_tally(episodes), "first_lifted": lift_tally(episodes),
+              "episodes": episodes}  # fmt: skip
     if args.json:
         print(json.dumps(report, indent=2))
         return
     rates = "  ".join(f"{k} {100 * v:.0f}%" for k, v in report["rates"].items())
     print(f"{args.task} {args.condition}: {rates}  ({len(results)} episodes)")
     print("  ball ended in: " + ", ".join(f"{k} {v}" for k, v in report["ball_in"].items()))
+    print(
+        "  first ball lifted: " + ", ".join(f"{k} {v}" for k, v in report["first_lifted"].items())
+    )
     c = report["chunks"]
     if c["chunks"]:
         print(f"  chunks {c['chunks']}, round trip median {c['rtt_median_of_medians_ms']:.1f} ms "

@@ -71,10 +71,12 @@ class Episode:
 
     def __init__(self, scene: Scene, info: EpisodeInfo) -> None:
         from services.simulator.judge import Judge
+        from services.simulator.lifts import FirstLift
 
         self.scene, self.info = scene, info
         ep = scene.info
         self.judge = Judge(ep.target_xy, ep.source_xy, ep.time_limit)
+        self.lift = FirstLift(scene.workcell)
         self.time_limit = float(ep.time_limit)
         self.phase: Phase | None = None
         self._ticks = 0
@@ -91,6 +93,7 @@ class Episode:
             return
         state = self.scene.workcell.sim_state()
         state = dataclasses.replace(state, time=state.time - self.info.start_time)
+        self.lift.update()
         for event in self.judge.update(state):
             if event.is_outcome:
                 progress.outcome = event.kind
@@ -114,13 +117,16 @@ class Episode:
 
     def stats(self) -> dict[str, float | int | str]:
         """Scalar figures for the episode-ended event: where the ball ended, ``ball_x`` and
-        ``ball_y`` (m, world frame), and ``ball_in``, the condition whose target holds it
-        (comma-separated if several, "" if none)."""
+        ``ball_y`` (m, world frame), ``ball_in``, the condition whose target holds it
+        (comma-separated if several, "" if none), and ``first_lifted``, the first ball lifted
+        clear of the table (``ball``, a distractor's name; "" if none:
+        :mod:`services.simulator.lifts`)."""
         xy = self.scene.workcell.sim_state().ball_pos[:2]
         return {
             "ball_x": round(float(xy[0]), 4),
             "ball_y": round(float(xy[1]), 4),
             "ball_in": ",".join(self.scene.task.targets_holding(xy)),
+            "first_lifted": self.lift.name or "",
         }
 
 

@@ -54,12 +54,11 @@ class TrialRecorder:
 
 
 def episode_summary(events: list[Event], episode: str) -> dict[str, Any]:
-    """Phases (s after the start), outcome, duration, watchdog and fault reasons of
-    ``episode`` from the robot's events (as :class:`bivla.robot_client.RobotClient` reads them)."""
-    start, summary = (
-        0.0,
-        {"phases": {}, "outcome": None, "duration_s": 0.0, "watchdog": [], "fault": ""},
-    )
+    """Phases (s after the start), outcome, duration, watchdog and fault reasons, and the first
+    ball lifted (``None``: none) of ``episode`` from the robot's events (as
+    :class:`bivla.robot_client.RobotClient` reads them)."""
+    start, summary = 0.0, {"phases": {}, "outcome": None, "duration_s": 0.0, "watchdog": [],
+                           "fault": "", "first_lifted": None}  # fmt: skip
     for event in events:
         if event.episode != episode:
             continue
@@ -74,6 +73,7 @@ def episode_summary(events: list[Event], episode: str) -> dict[str, Any]:
         elif event.kind is EventKind.EPISODE_ENDED:
             summary["outcome"] = event.outcome.value if event.outcome else "unknown"
             summary["duration_s"] = float(event.detail.get("duration", 0.0))
+            summary["first_lifted"] = str(event.detail.get("first_lifted", "")) or None
             if event.outcome is Outcome.FAULT and not summary["fault"]:
                 summary["fault"] = event.reason  # e.g. a hold past hold_timeout_s
     return summary

@@ -23,7 +23,6 @@ from bivla.errors import BivlaError, RequestError
 from bivla.messages import ActionChunk, ControlAction, ControlRequest, Observation, RobotMode
 from services.evaluation.errors import EvaluationError
 from services.evaluation.trials.instructions import embed
-from services.evaluation.trials.lifts import FirstLift
 from services.evaluation.trials.recorder import JOINT_EVERY, TrialRecorder, episode_summary
 from services.evaluation.trials.results import TrialResult, TrialSpec
 
@@ -151,9 +150,8 @@ class TrialRunner:
         self.reset(spec)  # a lockstep robot settles a fixed number of ticks on reset
         self.recorder.begin(keep_frames=spec.video is not None)
         episode = self._command(ControlAction.START, ControlRequest(mode=RobotMode.AUTONOMOUS))
-        lifted = self._tick_to_end()
+        self._tick_to_end()
         result = self._result(spec, episode or "", time.perf_counter() - begin, errors)
-        result.first_lifted = lifted
         if spec.video is not None and self.recorder.frames:
             from services.evaluation.media import write_trial_video
 
@@ -195,7 +193,7 @@ class TrialRunner:
             duration_s=summary["duration_s"], wall_s=round(wall_s, 3),
             watchdog=summary["watchdog"], fault=summary["fault"],
             policy_errors=self.link.errors - errors, final_ball_xy=ball_xy, in_target_of=inside,
-            joints=self.recorder.trajectory,
+            joints=self.recorder.trajectory, first_lifted=summary["first_lifted"],
             runtime=getattr(getattr(self.policy, "runtime", None), "name", ""),
         )  # fmt: skip
 
@@ -230,18 +228,15 @@ class TrialRunner:
         except RequestError as exc:
             raise EvaluationError(f"the robot refused {action.value}: {exc}") from None
 
-    def _tick_to_end(self) -> str | None:
-        """Tick the episode to its end; the first ball lifted (:mod:`.lifts`), if any."""
+    def _tick_to_end(self) -> None:
+        """Tick the episode to its end (stopped past the time limit and :data:`GRACE_S`)."""
         limit = self.robot.scene.info.time_limit + GRACE_S
-        lift = FirstLift(self.robot.scene.workcell)
-        for tick in range(int(limit / TICK_S)):
+        for _ in range(int(limit / TICK_S)):
             if self.robot.episode is None:
-                return lift.name
+                return
             self.robot.tick()
-            lift.update(tick)
         if self.robot.episode is not None:
             self.robot.execute(ControlAction.STOP, ControlRequest())
-        return lift.name
 
     def _final_ball(self) -> tuple[list[float], list[str]]:
         xy = self.robot.scene.workcell.sim_state().ball_pos[:2]

@@ -33,10 +33,11 @@ def test_the_report_says_where_each_ball_ended(capsys) -> None:
 
     results = [
         result("success", {"pick": 1, "move": 2, "place": 3}, ball_x=0.2, ball_y=0.1,
-               ball_in="up"),
-        result("dropped", {"pick": 1}, ball_x=0.1, ball_y=0.0, ball_in=""),
+               ball_in="up", first_lifted="ball"),
+        result("dropped", {"pick": 1}, ball_x=0.1, ball_y=0.0, ball_in="",
+               first_lifted="distractor1"),
         result("success", {"pick": 1, "move": 2, "place": 3}, ball_x=0.2, ball_y=0.1,
-               ball_in="up"),
+               ball_in="up", first_lifted="ball"),
         result("timeout", {}),  # a robot that does not report the ball
     ]  # fmt: skip
     for seed, r in enumerate(results):
@@ -49,9 +50,13 @@ def test_the_report_says_where_each_ball_ended(capsys) -> None:
     assert report["episodes"][0]["final_ball_xy"] == [0.2, 0.1]
     assert report["episodes"][1]["ball_in"] == []
     assert "ball_in" not in report["episodes"][3]
+    assert report["first_lifted"] == {"ball": 2, "distractor1": 1, "unknown": 1}
+    assert report["episodes"][1]["first_lifted"] == "distractor1"
     args.json = False
     _report(args, results)
-    assert "ball ended in: none 1, unknown 1, up 2" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "ball ended in: none 1, unknown 1, up 2" in printed
+    assert "first ball lifted: ball 2, distractor1 1, unknown 1" in printed
 
 
 def test_a_fault_says_why_in_the_progress_line_and_the_report(capsys) -> None:
@@ -59,7 +64,7 @@ def test_a_fault_says_why_in_the_progress_line_and_the_report(capsys) -> None:
     import json
 
     fault = result("fault", {}, reason="gripper speed 0.31 m/s > 0.2", ball_x=0.2, ball_y=0.0,
-                   ball_in="")  # fmt: skip
+                   ball_in="", first_lifted="")  # fmt: skip
     fault.seed = 111
     done = result("success", {"pick": 1, "move": 2, "place": 3}, ball_x=0.1, ball_y=0.1,
                   ball_in="up")  # fmt: skip
@@ -73,3 +78,4 @@ def test_a_fault_says_why_in_the_progress_line_and_the_report(capsys) -> None:
     _report(args, [fault, done])
     episodes = json.loads(capsys.readouterr().out)["episodes"]
     assert [e["reason"] for e in episodes] == ["gripper speed 0.31 m/s > 0.2", ""]
+    assert episodes[0]["first_lifted"] is None  # reported: no ball lifted

@@ -1,5 +1,5 @@
 """The first ball lifted (pure logic on a stand-in for the workcell's balls; the real scene is in
-test_eval_trial.py)."""
+tests/evaluation/trials/test_eval_trial.py)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from services.evaluation.trials.lifts import LIFT_EVERY, FirstLift
 from services.simulator.layout import BALL_RADIUS
+from services.simulator.lifts import FirstLift
 
 
 class Balls:
@@ -22,19 +22,17 @@ class Balls:
         return SimpleNamespace(pos=np.array([0.1, 0.0, self.z[name]]))
 
 
-def test_the_first_lift_is_kept_and_seen_only_every_few_ticks() -> None:
+def test_the_first_lift_is_kept() -> None:
     balls = Balls()
     lift = FirstLift(balls)
-    lift.update(0)
+    lift.update()
     assert lift.name is None  # every ball at rest on the table
     balls.z["distractor1"] = BALL_RADIUS + 0.009  # not yet clear of the table
-    lift.update(LIFT_EVERY)
+    lift.update()
     assert lift.name is None
     balls.z["distractor1"] = BALL_RADIUS + 0.02
-    lift.update(LIFT_EVERY + 1)  # not a tick it looks at
-    assert lift.name is None
-    lift.update(2 * LIFT_EVERY)
+    lift.update()
     assert lift.name == "distractor1"
     balls.z["ball"] = BALL_RADIUS + 0.05  # lifted later: the first stays
-    lift.update(3 * LIFT_EVERY)
+    lift.update()
     assert lift.name == "distractor1"

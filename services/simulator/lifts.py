@@ -1,19 +1,17 @@
-"""Which ball a trial's policy went for: the first ball lifted clear of the table.
+"""Which ball an episode went for: the first ball lifted clear of the table.
 
 The judge follows only the ball to move (``ball``); in a scene with distractors (Three-ball: a
-ball on the other source and one beyond the target) a trial that times out may have picked the
-wrong ball, or none. This names it, from simulator state alone.
+ball on the other source and one beyond the target) an episode that times out may have picked
+the wrong ball, or none. This names it, from simulator state alone. The robot's episode looks
+every judge update and reports it as ``first_lifted`` in its ``episode_ended`` event.
 """
 
 from __future__ import annotations
 
-from typing import Any, Final, Protocol
+from typing import Any, Protocol
 
 from services.simulator.judge import LIFT_CLEARANCE
 from services.simulator.layout import BALL_RADIUS
-
-LIFT_EVERY: Final = 20
-"""Ticks between looks (20 ms at 1 kHz; a lift lasts seconds): a few us a trial."""
 
 
 class Balls(Protocol):
@@ -24,15 +22,16 @@ class Balls(Protocol):
 
 
 class FirstLift:
-    """Feed :meth:`update` every tick; :attr:`name` is then the first ball whose bottom rose
-    ``LIFT_CLEARANCE`` (m) above the table top (z = 0), or ``None`` while none has."""
+    """Call :meth:`update` now and then (the robot: every judge update, 10 ms; a lift lasts
+    seconds); :attr:`name` is then the first ball whose bottom rose ``LIFT_CLEARANCE`` (m)
+    above the table top (z = 0), or ``None`` while none has."""
 
     def __init__(self, balls: Balls) -> None:
         self.balls, self.names = balls, balls.ball_names()
         self.name: str | None = None
 
-    def update(self, tick: int) -> None:
-        if self.name is not None or tick % LIFT_EVERY:
+    def update(self) -> None:
+        if self.name is not None:
             return
         for name in self.names:
             if self.balls.ball(name).pos[2] - BALL_RADIUS >= LIFT_CLEARANCE:
