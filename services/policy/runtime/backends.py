@@ -122,8 +122,9 @@ class OpenVinoRuntime:
         if compiled is None:
             # the export lock first, as open_openvino takes it (one lock order: no deadlock)
             with export_lock(self.folder), _COMPILED_LOCK:  # CACHE_DIR blobs: written in place
-                compiled = _COMPILED.get(key) or self._compile(batch)
-                _COMPILED[key] = compiled
+                compiled = _COMPILED.get(key)  # another thread may have compiled it meanwhile
+                if compiled is None:
+                    compiled = _COMPILED[key] = self._compile(batch)
         with _COMPILED_LOCK:
             if batch not in self._requests:  # one request per runtime: its own output buffer
                 self._requests[batch] = compiled.create_infer_request()
