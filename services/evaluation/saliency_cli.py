@@ -12,10 +12,11 @@ import argparse
 import json
 import re
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from services.evaluation.errors import EvaluationError
+from bivla.errors import BivlaError
 from services.simulator import gl
 
 
@@ -84,23 +85,46 @@ def instructions(policy: Any, task: str, given: list[str] | None) -> dict[str, A
     return {text: embed(policy.encoder, text) for text in dict.fromkeys(texts)}
 
 
-def saliency(args: argparse.Namespace) -> dict[str, Any]:
-    """Compute every map and write the PNGs; the JSON report."""
+@dataclass(frozen=True)
+class SaliencyJob:
+    """What ``bivla saliency`` maps (its flags, typed): the checkpoint ``policy``, the scene
+    (``task``, ``condition``, ``seed``), the moment ``at_s`` (sim s), the patches (px), the
+    instructions (``None``: the task's) and the output folder ``out``."""
+
+    policy: Path
+    task: str
+    condition: str
+    seed: int = 0
+    at_s: float = 0.0
+    patch: int = 16
+    stride: int = 8
+    instructions: tuple[str, ...] | None = None
+    out: Path = Path("saliency")
+
+
+def saliency(job: SaliencyJob) -> dict[str, Any]:
+    """Compute every map and write the PNGs; the JSON report.
+
+    Raises:
+        bivla.errors.BivlaError: an unreadable checkpoint, an unknown task or condition, a
+            patch larger than the image, or an episode that ended before ``at_s``.
+    """
     gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     import numpy as np
 
     from services.evaluation.saliency import ball_effects, occlusion_map, summary_line
     from services.policy.inference import Policy
 
-    policy = Policy.load(args.policy)
-    observation, balls = scene_inputs(policy, args.task, args.condition, args.seed, args.at)
+    policy = Policy.load(job.policy)
+    observation, balls = scene_inputs(policy, job.task, job.condition, job.seed, job.at_s)
     state, images, _ = policy.prepare(observation)
+    given = list(job.instructions) if job.instructions else None
     maps, report = {}, []
-    for text, embedding in instructions(policy, args.task, args.instruction).items():
+    for text, embedding in instructions(policy, job.task, given).items():
         vector = None if embedding is None else np.asarray(embedding, dtype=np.float32)
         for index, camera in enumerate(policy.config.cameras):
             occlusion = occlusion_map(policy.runtime.run, state, images, vector, index,
-                                      args.patch, args.stride)  # fmt: skip
+                                      job.patch, job.stride)  # fmt: skip
             maps[text, camera] = occlusion
             at = ball_effects(occlusion, {n: None if p is None else tuple(p)
                                           for n, p in balls[camera].items()})  # fmt: skip
@@ -110,9 +134,9 @@ def saliency(args: argparse.Namespace) -> dict[str, Any]:
                            "peak": {"effect": round(effect, 4), "x": x, "y": y}, "balls": at,
                            "effect": np.round(occlusion.effect, 4).tolist(),
                            "xs": list(occlusion.xs), "ys": list(occlusion.ys)})  # fmt: skip
-    _write_pngs(args.out, images, maps, list(policy.config.cameras))
-    return {"policy": str(args.policy), "task": args.task, "condition": args.condition,
-            "seed": args.seed, "at_s": observation.time, "patch": args.patch, "stride": args.stride,
+    _write_pngs(job.out, images, maps, list(policy.config.cameras))
+    return {"policy": str(job.policy), "task": job.task, "condition": job.condition,
+            "seed": job.seed, "at_s": observation.time, "patch": job.patch, "stride": job.stride,
             "runtime": policy.runtime.name, "ball_pixels": balls, "maps": report}  # fmt: skip
 
 
@@ -134,9 +158,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"bivla saliency: --patch and --stride must be >= 1, got {args.patch} and "
               f"{args.stride}", file=sys.stderr)  # fmt: skip
         return 2
+    job = SaliencyJob(args.policy, args.task, args.condition, args.seed, args.at, args.patch,
+                      args.stride, tuple(args.instruction or ()) or None, args.out)  # fmt: skip
     try:
-        report = saliency(args)
-    except EvaluationError as exc:
+        report = saliency(job)
+    except BivlaError as exc:
         print(f"bivla saliency: {exc}", file=sys.stderr)
         return 1
     (args.out / "saliency.json").write_text(json.dumps(report, indent=1) + "\n")

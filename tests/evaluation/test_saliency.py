@@ -109,6 +109,9 @@ def test_saliency_maps_the_shipped_policy_on_a_three_ball_scene(tmp_path: Path) 
     bad = bivla("saliency", "--policy", str(SHIPPED), "--task", "three-ball", "--condition",
                 "up", "--patch", "0", "--out", str(out))  # fmt: skip
     assert bad.returncode == 2 and "--patch and --stride must be >= 1" in bad.stderr
+    unknown = bivla("saliency", "--policy", str(SHIPPED), "--task", "three-ball", "--condition",
+                    "sideways", "--out", str(out))  # fmt: skip
+    assert unknown.returncode == 1 and "has no condition 'sideways'" in unknown.stderr
 
 
 @pytest.mark.slow  # a real scene and robot
