@@ -32,22 +32,31 @@ def cell(values: list) -> str:
 
 for camera in ("overhead", "gripper"):
     print(f"\n{camera} camera, at {runs(models[0])[0].get('at_s', 0.0)} s:\n")
-    print("| model | scene | instruction | ball | distractor1 | distractor2 | peak "
-          "| distractor1 > ball |")
+    print(
+        "| model | scene | instruction | ball | distractor1 | distractor2 | peak "
+        "| distractor1 > ball |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for model in models:
         for condition in ("up", "down"):
             reports = runs(model, condition)
             for text in dict.fromkeys(m["instruction"] for r in reports for m in r["maps"]):
-                maps = [m for r in reports for m in r["maps"]
-                        if m["instruction"] == text and m["camera"] == camera]
+                maps = [
+                    m
+                    for r in reports
+                    for m in r["maps"]
+                    if m["instruction"] == text and m["camera"] == camera
+                ]
                 at = {b: cell([m["balls"][b] for m in maps]) for b in BALLS}
                 peak = statistics.mean(m["peak"]["effect"] for m in maps)
-                more = sum((m["balls"]["distractor1"] or 0) > (m["balls"]["ball"] or 0)
-                           for m in maps)
-                print(f"| {model} | {condition} | {text!r} | {at['ball']} | "
-                      f"{at['distractor1']} | {at['distractor2']} | {peak:.3f} | "
-                      f"{more} of {len(maps)} |")
+                more = sum(
+                    (m["balls"]["distractor1"] or 0) > (m["balls"]["ball"] or 0) for m in maps
+                )
+                print(
+                    f"| {model} | {condition} | {text!r} | {at['ball']} | "
+                    f"{at['distractor1']} | {at['distractor2']} | {peak:.3f} | "
+                    f"{more} of {len(maps)} |"
+                )
 
 print("\n| model | camera | correlation, mean (min) | mean abs difference / mean effect |")
 print("|---|---|---|---|")
@@ -58,5 +67,6 @@ for model in models:
             a, b = (np.array(m["effect"]) for m in report["maps"] if m["camera"] == camera)
             corr.append(np.corrcoef(a.ravel(), b.ravel())[0, 1])
             diff.append(np.abs(a - b).mean() / ((a.mean() + b.mean()) / 2))
-        print(f"| {model} | {camera} | {np.mean(corr):.3f} ({min(corr):.3f}) "
-              f"| {np.mean(diff):.3f} |")
+        print(
+            f"| {model} | {camera} | {np.mean(corr):.3f} ({min(corr):.3f}) | {np.mean(diff):.3f} |"
+        )
