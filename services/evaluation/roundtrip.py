@@ -55,8 +55,7 @@ def real_observation(policy: Any, task: str, condition: str = "up", seed: int = 
     runner = TrialRunner(policy, task)
     try:
         spec = TrialSpec(condition, seed, runner.task.instruction(condition))
-        runner.reset(spec)
-        return runner.robot.build_observation(0.0, 1)
+        return runner.observe_at(spec, 0.0)
     finally:
         runner.close()
 
