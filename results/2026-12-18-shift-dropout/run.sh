@@ -5,6 +5,8 @@
 # fine-tunes), one thread, two runs side by side. Evaluated on the selection seeds 500-549, 50
 # per condition, beside the baseline's weights (the paper-budget runs) on the same seeds.
 # Usage: CODE=DIR run.sh train TASK SEED    (DIR: a checkout of the commit under test)
+#        CODE=DIR run.sh base TASK SEED     (the baseline: the same without the two flags, for
+#                                           when the paper-budget runs' weights are gone)
 #        CODE=DIR run.sh eval CKPT TASK NAME
 set -e
 CODE=${CODE:-/work/main}
@@ -21,6 +23,14 @@ if [ "$1" = train ]; then
     --image-shift 4 --state-dropout 0.25 \
     --seed $seed --threads 1 --no-progress --out $R > $R.train.log 2>&1
   echo "trained $task seed $seed $(date +%T)"
+elif [ "$1" = base ]; then
+  task=$2
+  seed=$3
+  R=$D/pb-$task-seed-$seed
+  echo "train baseline $task seed $seed $(date +%T)"
+  $B train --dataset $D/data/$task --variant bi-vla --encoder minilm \
+    --seed $seed --threads 1 --no-progress --out $R > $R.train.log 2>&1
+  echo "trained baseline $task seed $seed $(date +%T)"
 else
   ckpt=$2
   task=$3

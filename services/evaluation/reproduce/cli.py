@@ -23,6 +23,9 @@ from services.evaluation.reproduce.plan import Settings, quick_settings
 from services.evaluation.reproduce.progress import Progress
 from services.simulator import gl
 
+COMMITTED_RECORDS = Path("results/reproduce")
+COMMITTED_PAGE = Path("docs/results.md")
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -41,7 +44,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--results",
         type=Path,
         default=None,
-        help="results page (default docs/results.md; with --quick OUT/results.md)",
+        help=(
+            "results page (default docs/results.md; OUT/results.md with --quick or other --records)"
+        ),
     )
     p.add_argument("--fresh", action="store_true", help="ignore the manifest: redo every stage")
     p.add_argument("--demos", type=int, default=None, help="demos per condition (paper: 3)")
@@ -126,8 +131,10 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--json: only with --status")
     settings = settings_from(args)
     out = args.out or Path("runs/reproduce-quick" if args.quick else "runs/reproduce")
-    results = args.results or (out / "results.md" if args.quick else Path("docs/results.md"))
-    records = args.records or (out / "records" if args.quick else Path("results/reproduce"))
+    records = args.records or (out / "records" if args.quick else COMMITTED_RECORDS)
+    # the committed page only from the committed records: other records, a page in OUT
+    page = COMMITTED_PAGE if records == COMMITTED_RECORDS else out / "results.md"
+    results = args.results or page
 
     def say(line: str) -> None:
         print(line, file=sys.stderr, flush=True)

@@ -124,8 +124,18 @@ class Ledger:
         folder = self.folder(self.stage(name))
         results = {k: info.get(k) for k in ("step", "loss", "samples", "episodes", "tasks")}
         results["train_log"] = train_log(folder)
+        results[DATA_SHA256] = self._data_read(self.stage(name))
         outputs = {WEIGHTS_SHA256: weights_hash(folder)}
         self.put(name, wall_s, str(info.get("command", "")), outputs, results)
+
+    def _data_read(self, stage: Stage) -> dict[str, Any]:
+        """The data hash of each dataset a training read, from its collection's record (the
+        data in ``out`` match it, or they would have been collected again)."""
+        hashes = {}
+        for dataset in stage.model.datasets:  # type: ignore[union-attr]
+            record = self.progress.record(self.stage(f"collect/{dataset}"))
+            hashes[dataset] = None if record is None else record.outputs.get(DATA_SHA256)
+        return hashes
 
     def put_evaluation(self, name: str, command: str, report: dict[str, Any]) -> None:
         """The record of an evaluation: its report, or, when that is over the records' bound,

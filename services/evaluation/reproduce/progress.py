@@ -1,11 +1,15 @@
 """Which stages of ``bivla reproduce`` are done, and which must run, from the stage records.
 
 A stage is **done** when its record (:mod:`services.evaluation.reproduce.records`) was made with the
-present key: a collection's settings; a training's settings and the hashes of the datasets
-its collection records hold, and the recipe (every model and training field the code would
-train with: a new default retrains); an evaluation's settings and the weights hash its model's
-training record holds. So records chain: new data retrains, new weights re-evaluate, and
-other settings (workers, threads) change nothing.
+present key: a collection's settings; a training's settings, its collections' settings and the
+recipe (every model and training field the code would train with: a new default retrains); an
+evaluation's settings and the weights hash its model's training record holds. So records
+chain: new collection settings retrain, new weights re-evaluate, and other settings (workers,
+threads) change nothing. A training is keyed on its collections' settings, not their bytes: the
+same collection made on another machine or install can differ in a few pixels of its videos
+(measured: services/evaluation/README.md), and keying on bytes retrained every finished model
+whenever one stage left needed the data again. The data hash a training read is in its record
+(``results["data_sha256"]``).
 
 A stage **must run** when it is not done (and, with ``only`` patterns, is selected), or when
 it is done but its output is gone from this machine and a stage that must run reads it: an
@@ -127,8 +131,7 @@ class Progress:
             record = self.record(self.by_name[f"collect/{name}"])
             if record is None:
                 return None
-            collected = collect_key(self.datasets[name])
-            data[name] = {"collected": collected, "sha256": record.outputs.get(DATA_SHA256)}
+            data[name] = {"collected": collect_key(self.datasets[name])}
         s = self.settings
         return {"variant": model.variant, "encoder": model.encoder, "datasets": data,
                 "steps": s.steps, "batch_size": s.batch_size, "seed": model.seed,

@@ -3,9 +3,11 @@ weights, the code commit, the machine, and the bounded JSON of a training log or
 
 Hashes are sha256 in hex. A dataset's hash covers the files training reads (``meta/info.json``,
 ``meta/stats.json``, ``meta/tasks.parquet``, ``data/**/*.parquet``, ``videos/**/*.mp4``), each
-with its path: a recollection with the same settings gives the same hash (the lockstep robot
-and scripted operator are deterministic), while ``meta/episodes`` (which names the raw logs by
-wall-clock time), ``raw/`` and the 1 kHz archive are left out.
+with its path: on one install a recollection with the same settings gives the same hash (the
+lockstep robot and scripted operator are deterministic), while ``meta/episodes`` (which names
+the raw logs by wall-clock time), ``raw/`` and the 1 kHz archive are left out. Another install
+(other package versions within pyproject.toml's ranges) can give other bytes, so the hash is
+provenance, not part of a training's key.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import json
 import os
 import platform
 import subprocess
+from importlib import metadata
 from pathlib import Path
 from typing import Any, Final
 
@@ -29,6 +32,10 @@ WEIGHTS_FILE: Final = "model.safetensors"
 TRAIN_LOG_ROWS: Final = 60
 """Most rows of a training log kept in a record (evenly spaced, the last always kept)."""
 GIT_TIMEOUT_S: Final = 10.0
+PACKAGES: Final = ("torch", "mujoco", "numpy", "av", "pyarrow", "openvino")
+"""Installed packages whose versions a record keeps: the physics, the video encoder and the
+numerics, whose versions float within pyproject.toml's ranges from one install to the next
+(two installs a week apart collected the same settings into different bytes)."""
 
 
 def file_sha256(path: Path) -> str:
@@ -78,13 +85,23 @@ def _git(folder: Path, *args: str) -> str:
 
 
 def machine(threads: int) -> dict[str, Any]:
-    """The machine a stage ran on: CPU count, torch device, torch threads, architecture."""
+    """The machine a stage ran on: CPU count, torch device, torch threads, architecture, and
+    the versions of the packages that decide its bytes (:data:`PACKAGES`)."""
     return {
         "cpu_count": os.cpu_count(),
         "torch_device": _torch_device(),
         "threads": threads,
         "arch": platform.machine(),
+        "python": platform.python_version(),
+        "packages": {name: _version(name) for name in PACKAGES},
     }
+
+
+def _version(package: str) -> str | None:
+    try:
+        return metadata.version(package)
+    except metadata.PackageNotFoundError:
+        return None
 
 
 def _torch_device() -> str:

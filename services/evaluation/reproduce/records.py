@@ -5,16 +5,18 @@ One small JSON file per finished stage (``collect/<dataset>``, ``train/<model>``
 :data:`MAX_RECORD_BYTES`. Keys:
 
 * ``stage``: its name. ``key``: what must match for the stage to count as done (its
-  settings and the hashes of its inputs: a training's ``datasets`` hashes, an evaluation's
-  ``weights_sha256``).
+  settings and its inputs: a training's ``datasets``, by their collections' settings; an
+  evaluation's ``weights_sha256``).
 * ``outputs``: hashes of what it made (``data_sha256`` of a dataset, ``weights_sha256`` of a
   checkpoint's ``model.safetensors``); the files themselves stay in the output folder.
-* ``results``: its JSON results (a collection's summary, a training's last step, loss and
-  ``train_log``, an evaluation's ``bivla-eval/1`` report).
+* ``results``: its JSON results (a collection's summary; a training's last step, loss,
+  ``train_log`` and the ``data_sha256`` of each dataset it read; an evaluation's
+  ``bivla-eval/1`` report).
 * ``command`` (the stage's equivalent ``bivla collect|train|eval`` command), ``run_command``
   (the ``bivla reproduce`` command line that ran it), ``code_commit`` (``git rev-parse
   HEAD``, ``+dirty`` with uncommitted changes, ``unknown`` outside a checkout), ``wall_s``
-  (s), ``machine`` (cpu count, torch device, threads), ``finished_at`` (local ISO 8601).
+  (s), ``machine`` (cpu count, torch device, threads, package versions), ``finished_at``
+  (local ISO 8601).
 
 Only JSON is read or written; a record that is not valid JSON of this schema, or larger than
 the bound, is refused with an error naming its file, never trusted.

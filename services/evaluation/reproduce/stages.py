@@ -185,7 +185,7 @@ class Reproduction:
         return checkpoint_folder(self.out, model)
 
     def train_params(self, model: ModelPlan) -> dict[str, Any]:
-        """The training's key: its settings and its datasets' hashes (from their records)."""
+        """The training's key: its settings and its collections' settings (progress.py)."""
         return self.ledger.progress.key(self.ledger.stage(f"train/{model.name}")) or {}
 
     def train(self, model: ModelPlan) -> None:

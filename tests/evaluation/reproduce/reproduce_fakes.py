@@ -21,10 +21,13 @@ class Fakes:
 
     def __init__(self) -> None:
         self.calls: dict[str, list] = {"collect": [], "train": [], "eval": []}
+        self.install = "first"
+        """What this machine's packages make of a collection: another value, other bytes."""
 
     def collect(self, bus, robot, tasks, per_condition, folder, seed, timeout, progress):
         self.calls["collect"].append((tuple(tasks), per_condition, seed))
-        folder.mkdir(parents=True)
+        (folder / "meta").mkdir(parents=True)
+        (folder / "meta" / "info.json").write_text(json.dumps({"install": self.install}))
 
         class Report:
             kept = [object()] * (2 * per_condition * len(tasks))

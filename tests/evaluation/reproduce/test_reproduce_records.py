@@ -115,6 +115,32 @@ def test_missing_data_is_collected_again_only_for_a_training_left(fakes, tmp_pat
     assert any(line.startswith("collect/two-target: dataset missing") for line in lines)
 
 
+def test_data_collected_again_in_other_bytes_keeps_the_trainings_done(fakes, tmp_path) -> None:
+    # another machine or install: the same settings collect the same demonstrations, but a
+    # few video pixels differ; only the training left trains on them, and each record says
+    # which bytes it read
+    run(tmp_path)
+    calls(fakes)
+    store = RecordStore(tmp_path / "records")
+    first = store.get("collect/two-target").outputs["data_sha256"]  # type: ignore[union-attr]
+    assert len(first) == 64
+    shutil.rmtree(tmp_path / "out")
+    (tmp_path / "records/train/bi-act-two-target.json").unlink()
+    fakes.install = "second"
+    run(tmp_path, out="elsewhere")
+    made = calls(fakes)
+    assert [name for name, _ in made["train"]] == ["bi-act-two-target"]
+    assert {task for name, task, _ in made["eval"]} == {"two-target"}
+    store = RecordStore(tmp_path / "records")
+    second = store.get("collect/two-target").outputs["data_sha256"]  # type: ignore[union-attr]
+    assert second not in (None, first)
+    read = {name: r.results["data_sha256"] for name, r in store.all().items() if "train/" in name}
+    assert read["train/bi-act-two-target"] == {"two-target": second}
+    assert read["train/bi-vla-minilm-two-target"] == {"two-target": first}
+    run(tmp_path, out="elsewhere")
+    assert calls(fakes) == NO_CALLS
+
+
 def test_a_new_recipe_default_retrains_every_model(fakes, tmp_path, monkeypatch) -> None:
     run(tmp_path)
     calls(fakes)
@@ -199,6 +225,17 @@ def test_status_and_report_read_the_records_alone(fakes, tmp_path, capsys) -> No
     assert calls(fakes) == NO_CALLS
     assert page.read_text() == (tmp_path / "results.md").read_text()
     assert "**16 of 23 stages done**" in page.read_text()
+
+
+def test_other_records_write_their_page_in_out_not_the_committed_one(
+    fakes, tmp_path, monkeypatch, capsys
+) -> None:  # fmt: skip
+    run(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "somewhere"
+    assert cli_run(reproduce_args(["--out", str(out), "--records", "records", "--report"])) == 0
+    assert capsys.readouterr().out.strip() == str(out / "results.md")
+    assert (out / "results.md").is_file() and not (tmp_path / "docs").exists()
 
 
 def test_the_estimates_come_from_similar_records(fakes, tmp_path) -> None:
