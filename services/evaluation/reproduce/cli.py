@@ -73,6 +73,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--threads", type=int, default=None, help="torch threads per training (default 1)"
     )
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        help="trainings at once, each in its own process (default 1; 2 with --threads 1 on a "
+        "2-core machine: about half the training time)",
+    )
     p.add_argument("--no-swap", action="store_true", help="skip the instruction-swap runs")
     p.add_argument(
         "--records",
@@ -114,7 +121,8 @@ def seed_list(text: str) -> tuple[int, ...]:
 
 def settings_from(args: argparse.Namespace) -> Settings:
     """The :class:`Settings` of the command line (``--quick`` first, then each flag given)."""
-    flags = ("demos", "trials", "steps", "batch_size", "time_limit", "workers", "threads", "seeds")
+    flags = ("demos", "trials", "steps", "batch_size", "time_limit", "workers", "threads", "jobs",
+             "seeds")  # fmt: skip
     changes = {name: getattr(args, name) for name in flags if getattr(args, name) is not None}
     if args.no_swap:
         changes["swap"] = False

@@ -106,6 +106,9 @@ class Settings:
         that differ from the defaults (``QUICK_MODEL`` with ``--quick``). seeds: the training
         seeds, one model of every configuration each (the recipe's spread across runs).
         threads: torch threads of each training (1 leaves a core to the rest of the machine).
+        jobs: trainings at once, each in a process of its own (1: in this process, one after
+        the other; 2 with one thread each suits a 2-core machine). How the run goes, not what
+        it trains: no record depends on it.
     """
 
     quick: bool = False
@@ -121,10 +124,12 @@ class Settings:
     videos: int = 1
     seeds: tuple[int, ...] = (0,)
     threads: int = 1
+    jobs: int = 1
     model: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        least = {"demos": 1, "trials": 1, "steps": 1, "batch_size": 1, "workers": 0, "threads": 1}
+        least = {"demos": 1, "trials": 1, "steps": 1, "batch_size": 1, "workers": 0, "threads": 1,
+                 "jobs": 1}  # fmt: skip
         for name, low in least.items():
             if getattr(self, name) < low:
                 raise ConfigError(f"{name}={getattr(self, name)}: must be at least {low}")

@@ -38,11 +38,16 @@ from services.evaluation.reproduce.plan import models as model_plans
 from services.evaluation.reproduce.progress import collect_key, eval_stage_name, evaluations
 from services.evaluation.reproduce.record_page import write_page
 from services.evaluation.reproduce.records import RecordStore
+from services.evaluation.reproduce.training_jobs import InProcessJob, ProcessJob, TrainingJobError
+
+TrainingJob = InProcessJob | ProcessJob
 
 ROBOT = "omx0"
 COLLECT_TIMEOUT_S = 300.0
 """Wall seconds to wait for one demonstration's outcome."""
 SERVICES_TIMEOUT_S = 180.0
+POLL_S = 2.0
+"""How often the trainings running in processes are checked, s."""
 
 
 class ReproduceError(BivlaError):
@@ -120,6 +125,7 @@ class Reproduction:
         blocked = {m.name: why for m in self.models if (why := weights_missing(m.encoder))}
         self.ledger = Ledger(self.records, self.out, self.settings, self.datasets, self.models,
                              blocked, options.only, say, options.command)  # fmt: skip
+        self._began: dict[str, float] = {}
 
     def run(self) -> Path:
         """Every stage, then the results page; returns its path.
@@ -129,10 +135,7 @@ class Reproduction:
         """
         begin = time.perf_counter()
         self.collect_all()
-        for model in self.models:  # each model's evaluations right after it: one sitting
-            self.train(model)
-            for task, swap in self.evaluations(model):
-                self.evaluate(model, task, swap)
+        self.train_and_evaluate()
         self.manifest.data["last_run_wall_s"] = round(time.perf_counter() - begin, 1)
         self.manifest.save()
         path = write_page(self.options.results, self.records, self.settings)
@@ -188,18 +191,45 @@ class Reproduction:
         """The training's key: its settings and its collections' settings (progress.py)."""
         return self.ledger.progress.key(self.ledger.stage(f"train/{model.name}")) or {}
 
-    def train(self, model: ModelPlan) -> None:
-        from services.evaluation.reproduce.training import train_model
+    def train_and_evaluate(self) -> None:
+        """Every model's training, each followed by its evaluations (a model's rows in one
+        sitting). Up to ``settings.jobs`` trainings run at once, each in its own process
+        (:mod:`.training_jobs`; one: in this process, in order); the evaluations run here, one
+        at a time, while the other trainings go on. A failure stops the trainings running
+        (they resume from their last save on the next run) and is raised."""
+        waiting, running = list(self.models), dict[ModelPlan, TrainingJob]()
+        ready: list[tuple[ModelPlan, str, bool]] = []
+        try:
+            while waiting or running or ready:
+                for model in [m for m, job in running.items() if job.done()]:
+                    self.finish_training(model, running.pop(model))
+                    ready += [(model, task, swap) for task, swap in self.evaluations(model)]
+                while waiting and len(running) < self.settings.jobs:
+                    model = waiting.pop(0)
+                    job = self.start_training(model)
+                    if job is None:  # nothing to train: its evaluations may still be left
+                        ready += [(model, task, swap) for task, swap in self.evaluations(model)]
+                    else:
+                        running[model] = job
+                if ready:
+                    self.evaluate(*ready.pop(0))
+                elif running and not any(job.done() for job in running.values()):
+                    time.sleep(POLL_S)
+        finally:
+            for job in running.values():
+                job.stop()
 
+    def start_training(self, model: ModelPlan) -> TrainingJob | None:
+        """Start ``model``'s training (``None``: done already, or blocked)."""
         name, params = f"train/{model.name}", self.train_params(model)
         missing = self.ledger.progress.blocked_reason(self.ledger.stage(name))
         if missing is not None:
             self.manifest.record(name, "skipped", params, reason=missing)
             self.say(f"{name}: skipped: no {model.encoder} weights ({missing.splitlines()[0]})")
-            return
+            return None
         folder = self.checkpoint(model)
         if self.ledger.skip(name):
-            return
+            return None
         resume = self.manifest.resumable(name, params) and (folder / "config.json").exists()
         if not resume:
             shutil.rmtree(folder, ignore_errors=True)
@@ -208,10 +238,25 @@ class Reproduction:
             f"{name}: training {model.method} on {', '.join(model.datasets)}"
             f"{' (resuming)' if resume else ''} ..."
         )
-        begin = time.perf_counter()
+        self._began[model.name] = time.perf_counter()
         roots = [self.out / "datasets" / d for d in model.datasets]
-        info = train_model(model, roots, self.settings, folder, resume)
-        wall = round(time.perf_counter() - begin, 1)
+        kind = InProcessJob if self.settings.jobs == 1 else ProcessJob
+        return kind(model, roots, self.settings, folder, resume, self.out / "logs")
+
+    def finish_training(self, model: ModelPlan, job: TrainingJob) -> None:
+        """Record ``model``'s finished training.
+
+        Raises:
+            ReproduceError: its process failed (the manifest records why).
+        """
+        name, params = f"train/{model.name}", self.train_params(model)
+        folder = self.checkpoint(model)
+        try:
+            info = job.result()
+        except TrainingJobError as exc:
+            self.manifest.record(name, "failed", params, reason=str(exc))
+            raise ReproduceError(f"{name} failed: {exc}") from exc
+        wall = round(time.perf_counter() - self._began.pop(model.name), 1)
         self.manifest.record(name, "done", params, wall_s=wall,
                              checkpoint=str(folder.relative_to(self.out)), **info)  # fmt: skip
         self.ledger.put_training(name, wall, info)

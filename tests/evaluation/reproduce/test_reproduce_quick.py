@@ -44,7 +44,9 @@ def reproduce(out: Path, *flags: str) -> tuple[subprocess.CompletedProcess, floa
 @pytest.mark.timeout(1200)
 def test_reproduce_quick_runs_every_stage_and_reuses_them(tmp_path: Path) -> None:
     out = tmp_path / "quick"
-    result, took = reproduce(out)  # HF_HOME is an empty cache here: no SigLIP, no DistilBERT
+    # two trainings at once, each in a child process; HF_HOME is an empty cache here: no
+    # SigLIP, no DistilBERT
+    result, took = reproduce(out, "--jobs", "2")
     assert result.returncode == 0, result.stderr[-4000:]
     print(f"bivla reproduce --quick took {took:.0f} s")
     manifest = json.loads((out / "manifest.json").read_text())
@@ -52,6 +54,7 @@ def test_reproduce_quick_runs_every_stage_and_reuses_them(tmp_path: Path) -> Non
     status = {name: record["status"] for name, record in stages.items()}
     assert status["collect/two-target"] == status["collect/two-source"] == "done"
     assert all(status[f"train/{name}"] == "done" for name in TRAINED)
+    assert all((out / f"logs/train-{name}.result.json").is_file() for name in TRAINED)
     assert status["train/bi-vla-siglip-two-target"] == "skipped"
     assert "siglip" in stages["train/bi-vla-siglip-two-target"]["reason"]
     evals = [name for name, s in status.items() if name.startswith("eval/") and s == "done"]
