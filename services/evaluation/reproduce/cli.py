@@ -167,11 +167,11 @@ def run(args: argparse.Namespace) -> int:
 def _status(progress: Progress, records: Path, as_json: bool) -> int:
     from services.evaluation.reproduce.status import stage_statuses, status_json, status_text
 
-    lines = stage_statuses(progress)
+    lines, jobs = stage_statuses(progress), progress.settings.jobs
     if as_json:
-        print(json.dumps(status_json(lines, str(records)), indent=1))
+        print(json.dumps(status_json(lines, str(records), jobs), indent=1))
     else:
-        print(status_text(lines, str(records)))
+        print(status_text(lines, str(records), jobs))
     return 0
 
 
@@ -187,11 +187,15 @@ def _command(args: argparse.Namespace) -> str:
         "batch_size",
         "time_limit",
         "workers",
+        "threads",
+        "jobs",
         "records",
     ):
         value = getattr(args, flag)
         if value is not None:
             words += [f"--{flag.replace('_', '-')}", str(value)]
+    if args.seeds is not None:
+        words += ["--seeds", ",".join(str(seed) for seed in args.seeds)]
     words += (["--no-swap"] if args.no_swap else []) + (["--fresh"] if args.fresh else [])
     for pattern in args.only:
         words += ["--only", pattern]

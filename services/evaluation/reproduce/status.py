@@ -127,19 +127,24 @@ def stage_statuses(progress: Progress) -> list[StageStatus]:
     return lines
 
 
-def status_json(lines: list[StageStatus], records: str) -> dict[str, Any]:
-    """``--status --json``: the stages, the counts and the time left (s)."""
+def status_json(lines: list[StageStatus], records: str, jobs: int = 1) -> dict[str, Any]:
+    """``--status --json``: the stages, the counts and the time left (s): ``estimate_left_s``
+    the stages' own times added up, ``estimate_wall_s`` with ``jobs`` trainings at once (their
+    time divided by ``jobs``; the collections and evaluations as they are)."""
     count = {s: sum(line.state == s for line in lines) for s in ("done", "left", "rebuild")}
-    left = sum(line.estimate_s or 0.0 for line in lines if line.state in ("left", "rebuild"))
+    todo = [line for line in lines if line.state in ("left", "rebuild")]
+    left = sum(line.estimate_s or 0.0 for line in todo)
+    training = sum(line.estimate_s or 0.0 for line in todo if line.stage.startswith("train/"))
     return {"records": records, "stages": [line.to_json() for line in lines],
             "done": count["done"], "left": count["left"] + count["rebuild"],
             "blocked": sum(line.state == "blocked" for line in lines),
-            "estimate_left_s": round(left, 1)}  # fmt: skip
+            "estimate_left_s": round(left, 1), "jobs": jobs,
+            "estimate_wall_s": round(left - training + training / jobs, 1)}  # fmt: skip
 
 
-def status_text(lines: list[StageStatus], records: str) -> str:
+def status_text(lines: list[StageStatus], records: str, jobs: int = 1) -> str:
     """``--status``: one line per stage, then the totals."""
-    data = status_json(lines, records)
+    data = status_json(lines, records, jobs)
     width = max(len(line.stage) for line in lines)
     rows = []
     for line in lines:
@@ -152,7 +157,9 @@ def status_text(lines: list[StageStatus], records: str) -> str:
             if line.state == "rebuild":
                 detail += "; done, but its output is missing here and a stage left needs it"
         rows.append(f"{line.state:<10} {line.stage:<{width}}  {detail}")
-    left = minutes(data["estimate_left_s"])
+    left = f"~{minutes(data['estimate_left_s'])} left"
+    if jobs > 1:
+        left += f" (~{minutes(data['estimate_wall_s'])} with --jobs {jobs})"
     rows.append(f"records: {records}: {data['done']} done, {data['left']} left, "
-                f"{data['blocked']} blocked; estimated ~{left} left")  # fmt: skip
+                f"{data['blocked']} blocked; estimated {left}")  # fmt: skip
     return "\n".join(rows)

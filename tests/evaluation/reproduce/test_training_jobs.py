@@ -17,10 +17,12 @@ from test_reproduce import reproduce_args
 
 from bivla.errors import ConfigError
 from services.evaluation.reproduce import stages
+from services.evaluation.reproduce.cli import _command as run_command
 from services.evaluation.reproduce.cli import settings_from
 from services.evaluation.reproduce.plan import models, quick_settings
 from services.evaluation.reproduce.records import RecordStore
 from services.evaluation.reproduce.stages import Options, ReproduceError, Reproduction
+from services.evaluation.reproduce.status import StageStatus, status_json, status_text
 from services.evaluation.reproduce.training_jobs import (
     MAX_JOB_BYTES,
     TrainingJobError,
@@ -154,3 +156,22 @@ def test_jobs_is_a_setting_of_the_command_line() -> None:
     assert settings_from(reproduce_args(["--jobs", "2"])).jobs == 2
     with pytest.raises(ConfigError, match=re.escape("jobs=0: must be at least 1")):
         settings_from(reproduce_args(["--jobs", "0"]))
+
+
+def test_status_estimates_the_wall_time_with_jobs_trainings_at_once() -> None:
+    lines = [
+        StageStatus("collect/two-target", "left", estimate_s=60.0, basis="x"),
+        StageStatus("train/a", "left", estimate_s=3000.0, basis="x"),
+        StageStatus("train/b", "rebuild", estimate_s=3000.0, basis="x"),
+        StageStatus("eval/a/two-target", "left", estimate_s=300.0, basis="x"),
+        StageStatus("train/c", "done", wall_s=3000.0),
+    ]
+    one, two = status_json(lines, "r"), status_json(lines, "r", jobs=2)
+    assert one["estimate_left_s"] == one["estimate_wall_s"] == two["estimate_left_s"] == 6360.0
+    assert two["estimate_wall_s"] == 60 + 3000 + 300
+    assert status_text(lines, "r", jobs=2).endswith("estimated ~1.8 h left (~56 min with --jobs 2)")
+
+
+def test_the_run_command_of_a_record_names_threads_jobs_and_seeds() -> None:
+    args = reproduce_args(["--threads", "1", "--jobs", "2", "--seeds", "0,1,2"])
+    assert "--threads 1 --jobs 2" in run_command(args) and "--seeds 0,1,2" in run_command(args)
