@@ -94,7 +94,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backbone", default="efficientnet-lite0")
     p.add_argument("--backbone-weights", default=None, help="state dict file (efficientnet-b0)")
     p.add_argument("--offsets", type=int, default=10, help="DABI offsets to use (1..10)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress bar: a log line per saved checkpoint instead",
+    )
     p.set_defaults(func=run)
 
 
@@ -154,11 +158,14 @@ def load_init(args: argparse.Namespace) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     from services.policy.data.dabi import load_dataset
+    from services.policy.training import loop
     from services.policy.training.loop import train
 
     if args.encoder not in ENCODER_NAMES and args.variant == "bi-vla":
         raise PolicyConfigError(f"--encoder must be one of {ENCODER_NAMES}, got {args.encoder!r}")
     train_config = train_config_from(args)  # bad flags fail before the data is read
+    if args.no_progress and not loop.log.isEnabledFor(logging.INFO):
+        loop.log.setLevel(logging.INFO)  # its per-save lines replace the bar at any --log-level
     source = load_init(args)
     dataset, stats, tasks = load_dataset(
         args.dataset, args.chunk_size, tuple(args.image_size), args.offsets

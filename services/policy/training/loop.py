@@ -327,6 +327,12 @@ class _Run:
         finally:
             bar.close()
 
+    def _report(self, step: int, loss: float, samples_per_s: float) -> None:
+        """One progress line: step, loss, samples/s and the minutes left at that rate."""
+        left_s = (self.train.steps - step) * self.train.batch_size / max(samples_per_s, 1e-9)
+        log.info("step %d/%d: loss %.4f, %.1f samples/s, ~%.0f min left", step,
+                 self.train.steps, loss, samples_per_s, left_s / 60)  # fmt: skip
+
     def save(self, step: int) -> None:
         """The resumable checkpoint in ``out``: weights, their average, optimizer state."""
         self._write_weights(self.out, step)
@@ -377,6 +383,8 @@ class _Run:
                 logf.flush()
             if step % self.train.save_every == 0 or last:
                 self.save(step)
+                if bar.disable:  # no bar (a log file, a child job): one line per save instead
+                    self._report(step, losses["loss"], rate)
             if self.train.keep_every and step % self.train.keep_every == 0:
                 self.keep(step)
             interrupt.check()

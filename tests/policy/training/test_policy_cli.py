@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import pytest
@@ -104,6 +105,23 @@ def test_train_with_a_missing_dataset_is_a_one_line_error(tmp_path: Path, capsys
     code = main(["train", "--dataset", str(tmp_path / "none"), "--out", str(tmp_path / "o")])
     assert code == 2
     assert "not found" in capsys.readouterr().err
+
+
+def test_no_progress_lets_the_loops_per_save_lines_through_at_the_default_log_level(
+    tmp_path: Path,
+) -> None:
+    from services.policy.training import loop
+
+    before = loop.log.level
+    missing = ["train", "--dataset", str(tmp_path / "none"), "--out", str(tmp_path / "o")]
+    try:
+        loop.log.setLevel(logging.NOTSET)
+        main(missing)
+        assert not loop.log.isEnabledFor(logging.INFO)  # the default --log-level is WARNING
+        main([*missing, "--no-progress"])
+        assert loop.log.isEnabledFor(logging.INFO)
+    finally:
+        loop.log.setLevel(before)  # setLevel, not an assignment: it clears the logger's cache
 
 
 def test_init_from_refuses_resume_and_settings_the_checkpoint_does_not_have(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import os
 import signal
 from pathlib import Path
@@ -153,6 +154,17 @@ def test_keep_every_leaves_a_checkpoint_per_kept_step_that_loads(tmp_path: Path)
 def test_without_keep_every_no_step_checkpoints_are_written(tmp_path: Path) -> None:
     _fit(tiny_config(), SyntheticDabi(size=4, image_size=(32, 18)), tmp_path, steps=2)
     assert not (tmp_path / KEPT_FOLDER).exists()
+
+
+def test_without_a_bar_each_save_logs_the_step_loss_and_time_left(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    caplog.set_level(logging.INFO, logger="services.policy.training.loop")
+    _fit(tiny_config(), SyntheticDabi(size=4, image_size=(32, 18)), tmp_path, steps=4,
+         batch_size=2, save_every=2)  # fmt: skip
+    lines = [r.getMessage() for r in caplog.records if r.name == "services.policy.training.loop"]
+    assert [line.split(":")[0] for line in lines] == ["step 2/4", "step 4/4"], lines
+    assert "samples/s" in lines[0] and lines[-1].endswith("~0 min left"), lines
 
 
 def test_a_resumed_run_decays_its_new_tail_with_the_rates_it_is_given(tmp_path: Path) -> None:
