@@ -135,9 +135,10 @@ class Progress:
         s = self.settings
         return {"variant": model.variant, "encoder": model.encoder, "datasets": data,
                 "steps": s.steps, "batch_size": s.batch_size, "seed": model.seed,
-                "model": s.to_json()["model"], "recipe": self._recipe(model)}  # fmt: skip
+                "model": s.to_json()["model"], "recipe": self.recipe_of(model)}  # fmt: skip
 
-    def _recipe(self, model: ModelPlan) -> dict[str, Any]:
+    def recipe_of(self, model: ModelPlan) -> dict[str, Any]:
+        """``model``'s recipe (``{"policy": ..., "training": ...}``), computed once."""
         if model.name not in self._recipes:  # imports torch the first time: once per model
             self._recipes[model.name] = self.recipe(model)
         return self._recipes[model.name]

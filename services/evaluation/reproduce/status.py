@@ -65,12 +65,15 @@ def _demos(key: dict[str, Any]) -> int:
     return 2 * int(key.get("per_condition", 1)) * len(key.get("tasks", ()))
 
 
-def _similar(record: StageRecord, stage: Stage, s: Settings) -> bool:
+def _similar(record: StageRecord, stage: Stage, s: Settings, training: Any) -> bool:
+    """Whether ``record`` times a stage like ``stage``; ``training``: the training recipe of
+    ``stage``'s model (a train stage), whose augmentations change its speed."""
     if record.kind != stage.kind or record.stage == stage.name:
         return False
     if stage.kind == "train":
         wanted = {"steps": s.steps, "batch_size": s.batch_size, "model": s.to_json()["model"]}
-        return all(record.key.get(k) == v for k, v in wanted.items())
+        recipe = (record.key.get("recipe") or {}).get("training")
+        return recipe == training and all(record.key.get(k) == v for k, v in wanted.items())
     if stage.kind == "eval":
         return record.key.get("trials") == s.trials and record.key.get("time_limit") == s.time_limit
     return True
@@ -100,7 +103,10 @@ def estimate_s(
     key = progress.key(stage) or {}
     if stage.dataset is not None:
         key = {"per_condition": stage.dataset.per_condition, "tasks": stage.dataset.tasks}
-    similar = [r for r in records if _similar(r, stage, progress.settings)]
+    training = None
+    if stage.kind == "train" and stage.model is not None:
+        training = progress.recipe_of(stage.model)["training"]
+    similar = [r for r in records if _similar(r, stage, progress.settings, training)]
     if stage.kind == "collect" and similar:
         per_demo = statistics.mean(r.wall_s / max(1, _demos(r.key)) for r in similar)
         return per_demo * _demos(key), f"{len(similar)} similar record(s)"

@@ -254,6 +254,19 @@ def test_the_estimates_come_from_similar_records(fakes, tmp_path) -> None:
     assert data["estimate_left_s"] == pytest.approx(sum(s.estimate_s for s in left), abs=0.1)
 
 
+def test_a_training_of_another_recipe_is_no_estimate_for_this_one(fakes, tmp_path) -> None:
+    run(tmp_path, only=("train/bi-act-two-target",))
+    path = tmp_path / "records/train/bi-act-two-target.json"
+    data = json.loads(path.read_text())
+    data["key"]["recipe"]["training"]["image_shift"] += 1  # a faster or slower recipe
+    path.write_text(json.dumps(data))
+    options = Options(tmp_path / "out", tmp_path / "results.md", quick_settings(),
+                      records=tmp_path / "records")  # fmt: skip
+    lines = {s.stage: s for s in stage_statuses(Reproduction(options, say=print).ledger.progress)}
+    assert lines["train/bi-act-two-target"].state == "left"
+    assert lines["train/bi-act-two-source"].basis == "0.6 s per tiny step"
+
+
 @pytest.mark.parametrize(
     ("content", "message"),
     [
