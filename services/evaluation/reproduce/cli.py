@@ -65,6 +65,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="training seeds: one model of every configuration per seed (default 0; the "
         "recipe's spread: 0,1,2); seed 0's names have no suffix, others end in -seed-N",
     )
+    p.add_argument(
+        "--curve",
+        type=seed_list,
+        default=None,
+        metavar="N,N,...",
+        help="also the demonstrations curve: Bi-VLA (MiniLM) on Two-Target trained on N "
+        "demonstrations per condition for each N (with --demos among them), each of --seeds, "
+        "e.g. 1,10,30",
+    )
     p.add_argument("--batch-size", type=int, default=None)
     p.add_argument("--time-limit", type=float, default=None, help="sim s per trial")
     p.add_argument(
@@ -106,7 +115,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def seed_list(text: str) -> tuple[int, ...]:
-    """``0,1,2`` -> ``(0, 1, 2)``.
+    """``0,1,2`` -> ``(0, 1, 2)`` (``--seeds``, ``--curve``).
 
     Raises:
         argparse.ArgumentTypeError: not comma-separated integers.
@@ -122,7 +131,7 @@ def seed_list(text: str) -> tuple[int, ...]:
 def settings_from(args: argparse.Namespace) -> Settings:
     """The :class:`Settings` of the command line (``--quick`` first, then each flag given)."""
     flags = ("demos", "trials", "steps", "batch_size", "time_limit", "workers", "threads", "jobs",
-             "seeds")  # fmt: skip
+             "seeds", "curve")  # fmt: skip
     changes = {name: getattr(args, name) for name in flags if getattr(args, name) is not None}
     if args.no_swap:
         changes["swap"] = False
@@ -194,8 +203,9 @@ def _command(args: argparse.Namespace) -> str:
         value = getattr(args, flag)
         if value is not None:
             words += [f"--{flag.replace('_', '-')}", str(value)]
-    if args.seeds is not None:
-        words += ["--seeds", ",".join(str(seed) for seed in args.seeds)]
+    for flag in ("seeds", "curve"):
+        if getattr(args, flag) is not None:
+            words += [f"--{flag}", ",".join(str(value) for value in getattr(args, flag))]
     words += (["--no-swap"] if args.no_swap else []) + (["--fresh"] if args.fresh else [])
     for pattern in args.only:
         words += ["--only", pattern]

@@ -44,6 +44,8 @@ def run_flags(settings: Settings) -> list[str]:
             flags += [flag, f"{value:g}" if isinstance(value, float) else str(value)]
     if settings.seeds != base.seeds:
         flags += ["--seeds", ",".join(str(seed) for seed in settings.seeds)]
+    if settings.curve:
+        flags += ["--curve", ",".join(str(n) for n in settings.curve)]
     return flags + (["--no-swap"] if base.swap and not settings.swap else [])
 
 

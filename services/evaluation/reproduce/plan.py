@@ -13,6 +13,10 @@ per-task datasets already hold exactly that, so Mix trains on them). Models:
 
 Models trained on Two-Source are evaluated on Two-Source and Three-ball (unseen distractors);
 Mix on all three tasks.
+
+Beyond the paper, with ``Settings.curve``: the demonstrations curve, Bi-VLA (MiniLM) on
+Two-Target trained on each number of demonstrations per condition it names (the point at
+``demos`` is the per-task model itself), evaluated on Two-Target only.
 """
 
 from __future__ import annotations
@@ -30,6 +34,9 @@ COLLECT_SEEDS: Final = {TWO_TARGET: 0, TWO_SOURCE: 0, "mix": 500}
 services.recorder.collection.collect)."""
 EVAL_SEED: Final = 10_000
 """First evaluation seed: away from every demonstration's seed."""
+
+MAX_CURVE_DEMOS: Final = 100
+"""Most demonstrations per condition of a curve point (a collection slot's seeds span 1000)."""
 
 QUICK_MODEL: Final[dict[str, Any]] = dict(
     image_size=(32, 18),
@@ -69,6 +76,9 @@ class ModelPlan:
         datasets: the :class:`DatasetPlan` names it trains on. tasks: evaluated on.
         scope: the paper's "training scope" words. note: said beside its results.
         seed: its training seed (its name ends in ``-seed-N`` for N > 0: :func:`seeded_name`).
+        curve: demonstrations per condition of a point of the demonstrations curve (``None``:
+            one of the paper's configurations; the curve's point at ``Settings.demos`` is the
+            per-task model, whose ``curve`` is ``None`` too).
     """
 
     name: str
@@ -81,6 +91,7 @@ class ModelPlan:
     scope: str
     note: str = ""
     seed: int = 0
+    curve: int | None = None
 
     @property
     def configuration(self) -> str:
@@ -108,7 +119,8 @@ class Settings:
         threads: torch threads of each training (1 leaves a core to the rest of the machine).
         jobs: trainings at once, each in a process of its own (1: in this process, one after
         the other; 2 with one thread each suits a 2-core machine). How the run goes, not what
-        it trains: no record depends on it.
+        it trains: no record depends on it. curve: demonstrations per condition of the
+        demonstrations curve's points (empty: no curve; see the module docstring).
     """
 
     quick: bool = False
@@ -125,6 +137,7 @@ class Settings:
     seeds: tuple[int, ...] = (0,)
     threads: int = 1
     jobs: int = 1
+    curve: tuple[int, ...] = ()
     model: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -136,13 +149,37 @@ class Settings:
         seeds = self.seeds
         if not seeds or len(set(seeds)) != len(seeds) or any(s < 0 for s in seeds):
             raise ConfigError(f"seeds={list(seeds)}: expected distinct seeds >= 0, at least one")
+        curve = self.curve
+        if len(set(curve)) != len(curve) or any(n < 1 or n > MAX_CURVE_DEMOS for n in curve):
+            raise ConfigError(
+                f"curve={list(curve)}: expected distinct demonstrations per condition in "
+                f"[1, {MAX_CURVE_DEMOS}]"
+            )
         if self.time_limit is not None and not self.time_limit > 0:
             raise ConfigError(f"time_limit={self.time_limit}: must be > 0 sim s (or unset)")
+
+    def curve_points(self) -> tuple[int, ...]:
+        """The curve's demonstrations per condition, ascending, ``demos`` among them."""
+        return tuple(sorted({*self.curve, self.demos})) if self.curve else ()
 
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)
         data["model"] = {k: list(v) if isinstance(v, tuple) else v for k, v in self.model.items()}
         return data
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> Settings:
+        """The settings :meth:`to_json` gave (its lists back to tuples).
+
+        Raises:
+            KeyError, TypeError, ValueError, AttributeError: not such a JSON object.
+            ConfigError: a value out of its range.
+        """
+        values = dict(data)
+        values["seeds"], values["curve"] = tuple(values["seeds"]), tuple(values.get("curve", ()))
+        values["model"] = {k: tuple(v) if isinstance(v, list) else v
+                           for k, v in values["model"].items()}  # fmt: skip
+        return cls(**values)
 
 
 def quick_settings(**changes: Any) -> Settings:
@@ -169,7 +206,18 @@ def datasets(settings: Settings) -> list[DatasetPlan]:
     ]
     if not settings.quick:
         plans.append(DatasetPlan("mix", (TWO_TARGET, TWO_SOURCE), 1, COLLECT_SEEDS["mix"]))
+    # the same first seed as Two-Target's: each point's demonstrations hold the smaller ones'
+    plans += [
+        DatasetPlan(curve_name(TWO_TARGET, n), (TWO_TARGET,), n, COLLECT_SEEDS[TWO_TARGET])
+        for n in settings.curve_points()
+        if n != settings.demos
+    ]
     return plans
+
+
+def curve_name(name: str, demos: int) -> str:
+    """A curve point's dataset or model name: ``name`` with its demonstrations per condition."""
+    return f"{name}-{demos}-demos"
 
 
 PER_TASK: Final = (TWO_TARGET, TWO_SOURCE)
@@ -213,7 +261,16 @@ def configurations(settings: Settings, siglip: bool) -> list[ModelPlan]:
         ),
         *(_per_task("Bi-VLA (SigLIP)", "Bi-VLA (SigLIP)", "siglip", t) for t in PER_TASK),
         _mix(settings, siglip),
+        *(_curve_point(n) for n in settings.curve_points() if n != settings.demos),
     ]
+
+
+def _curve_point(demos: int) -> ModelPlan:
+    """Bi-VLA (MiniLM) on ``demos`` Two-Target demonstrations per condition."""
+    plan = _per_task("Bi-VLA (MiniLM)", None, "minilm", TWO_TARGET, OURS)
+    data = (curve_name(TWO_TARGET, demos),)
+    return replace(plan, name=curve_name(plan.name, demos), datasets=data,
+                   method=f"Bi-VLA (MiniLM), {demos} per condition", curve=demos)  # fmt: skip
 
 
 def _mix(settings: Settings, siglip: bool) -> ModelPlan:

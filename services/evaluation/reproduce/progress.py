@@ -59,7 +59,14 @@ def eval_stage_name(model: ModelPlan, task: str, swap: bool) -> str:
 def evaluations(model: ModelPlan, settings: Settings) -> list[tuple[str, bool]]:
     """(task, instruction swap) pairs ``model`` is evaluated on."""
     pairs = [(task, False) for task in model.tasks]
-    if settings.swap and model.variant == "bi-vla" and TWO_TARGET in model.tasks:
+    if (
+        settings.swap
+        and model.variant == "bi-vla"
+        and TWO_TARGET in model.tasks
+        and (
+            model.curve is None  # a curve point: success against data, not language following
+        )
+    ):
         pairs.append((TWO_TARGET, True))
     return pairs
 

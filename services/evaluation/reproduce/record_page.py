@@ -3,10 +3,10 @@
 ``bivla reproduce --report`` writes it, and so does every ``bivla reproduce`` at its end; the
 same records and settings always give the same page (nothing of the machine that renders it
 goes in), which a test checks against the committed page. Sections: where the run stands, the
-plan as :mod:`.plan` has it (the paper's Table I), one table per task whose
-cells read ``ours (paper)`` with the number of trials and Wilson 95 % intervals, what each row
-is, the instruction swap, and the measured cost per stage. A row not yet run reads ``not
-run`` with the command that runs it.
+plan as :mod:`.plan` has it (the paper's Table I), one table per task whose cells read ``ours
+(paper)`` with the number of trials and Wilson 95 % intervals, what each row is, the
+instruction swap, the demonstrations curve (with ``--curve``), and the measured cost per
+stage. A row not yet run reads ``not run`` with the command that runs it.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from services.evaluation.paper import (
     paper_phases,
 )
 from services.evaluation.report import TableBlock, ci_cell, paper_table
+from services.evaluation.reproduce.curve_page import curve_section
 from services.evaluation.reproduce.page_parts import (
     commands_section,
     cost_section,
@@ -98,7 +99,11 @@ def _block(progress: Progress, stage: Stage) -> TableBlock:
 
 def task_section(progress: Progress, task: str, command: str) -> str:
     """One task's table beside the paper's, and what each of its rows is."""
-    stages = [s for s in progress.stages if s.kind == "eval" and s.task == task and not s.swap]
+    stages = [
+        s
+        for s in progress.stages
+        if s.kind == "eval" and s.task == task and not s.swap and s.model and s.model.curve is None
+    ]
     trials = progress.settings.trials
     lines = [
         f"## {TITLES[task]}\n",
@@ -130,6 +135,7 @@ def render_page(records: RecordStore, settings: Settings) -> str:
         plan_section(progress, command),
         *(task_section(progress, t, command) for t in TASKS),
         swap_section(progress, command),
+        curve_section(progress, command),
         cost_section(progress),
         commands_section(progress, command),
     ]

@@ -24,7 +24,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Final
 
-from bivla.errors import BivlaError
+from bivla.errors import BivlaError, ConfigError
 from services.evaluation.reproduce.plan import ModelPlan, Settings
 
 MAX_JOB_BYTES: Final = 100_000
@@ -122,14 +122,10 @@ def parse_spec(data: dict[str, Any]) -> tuple[ModelPlan, list[Path], Settings, P
     try:
         plan = dict(data["model"])
         plan["datasets"], plan["tasks"] = tuple(plan["datasets"]), tuple(plan["tasks"])
-        values = dict(data["settings"])
-        values["seeds"] = tuple(values["seeds"])
-        values["model"] = {k: tuple(v) if isinstance(v, list) else v
-                           for k, v in values["model"].items()}  # fmt: skip
         roots = [Path(r) for r in data["roots"]]
-        return (ModelPlan(**plan), roots, Settings(**values), Path(data["out"]),
-                bool(data["resume"]))  # fmt: skip
-    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        return (ModelPlan(**plan), roots, Settings.from_json(data["settings"]),
+                Path(data["out"]), bool(data["resume"]))  # fmt: skip
+    except (KeyError, TypeError, ValueError, AttributeError, ConfigError) as exc:
         raise TrainingJobError(f"bad training job spec: {type(exc).__name__}: {exc}") from exc
 
 

@@ -18,6 +18,7 @@ from bivla.errors import ConfigError
 from services.evaluation.reproduce.cli import register, settings_from
 from services.evaluation.reproduce.manifest import Manifest, ManifestError
 from services.evaluation.reproduce.plan import Settings, datasets, models, quick_settings
+from services.evaluation.reproduce.progress import plan_stages
 from services.evaluation.reproduce.stages import Options, Reproduction, weights_missing
 from services.evaluation.reproduce.training import policy_config, train_command
 from services.policy.training.config import RECIPE_STEPS, decoder_layers, frozen_blocks
@@ -74,6 +75,8 @@ def test_the_plan_follows_the_papers_table() -> None:
         (["--time-limit", "0"], "time_limit=0.0: must be > 0"),
         (["--seeds", "0,0"], "seeds=[0, 0]: expected distinct seeds >= 0"),
         (["--seeds", "-1"], "seeds=[-1]: expected distinct seeds >= 0"),
+        (["--curve", "1,1"], "curve=[1, 1]: expected distinct demonstrations per condition"),
+        (["--curve", "0"], "curve=[0]: expected distinct demonstrations per condition in [1, 100]"),
     ],
 )
 def test_bad_settings_are_refused_naming_the_field(flags: list[str], message: str) -> None:
@@ -105,6 +108,28 @@ def test_each_training_seed_is_a_model_of_every_configuration(tmp_path: Path) ->
     assert " --seed 2 " in command
     with pytest.raises(SystemExit):
         reproduce_args(["--seeds", "0,x"])  # argparse: "expected comma-separated integers"
+
+
+def test_the_curve_adds_a_two_target_bi_vla_per_point_and_shares_the_papers_budget() -> None:
+    settings = settings_from(reproduce_args(["--curve", "10,1", "--seeds", "0,1"]))
+    assert settings.curve_points() == (1, 3, 10)  # --demos 3 is a point: the per-task model
+    assert [(d.name, d.per_condition, d.seed) for d in datasets(settings)][-2:] == [
+        ("two-target-1-demos", 1, 0), ("two-target-10-demos", 10, 0),
+    ]  # fmt: skip
+    points = [m for m in models(settings, siglip=False) if m.curve is not None]
+    assert [(m.name, m.curve, m.datasets, m.tasks) for m in points[:2]] == [
+        ("bi-vla-minilm-two-target-1-demos", 1, ("two-target-1-demos",), ("two-target",)),
+        ("bi-vla-minilm-two-target-1-demos-seed-1", 1, ("two-target-1-demos",), ("two-target",)),
+    ]  # fmt: skip
+    assert len(points) == 4
+    progress_stages = plan_stages(datasets(settings), models(settings, siglip=False), settings)
+    curve_evals = [s.name for s in progress_stages if s.model in points and s.kind == "eval"]
+    assert curve_evals[:2] == [
+        "eval/bi-vla-minilm-two-target-1-demos/two-target",
+        "eval/bi-vla-minilm-two-target-1-demos-seed-1/two-target",
+    ]
+    assert len(curve_evals) == 4  # Two-Target only: no swap, no Three-ball
+    assert Settings().curve_points() == () and len(datasets(Settings())) == 3
 
 
 def test_models_are_built_as_bivla_train_builds_a_new_one() -> None:

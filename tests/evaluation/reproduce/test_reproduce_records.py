@@ -321,3 +321,26 @@ def test_an_evaluation_too_large_for_a_record_keeps_its_tallies(fakes, tmp_path,
 def test_json_goes_with_status_only() -> None:
     with pytest.raises(ConfigError, match="--json: only with --status"):
         cli_run(reproduce_args(["--quick", "--json"]))
+
+
+def test_the_curve_is_a_table_per_point_and_seed_and_a_chart_of_the_medians(
+    fakes, tmp_path
+) -> None:  # fmt: skip
+    settings = quick_settings(curve=(2,), seeds=(0, 1))
+    run(tmp_path, settings=settings, only=("collect/*",))
+    page = render_page(RecordStore(tmp_path / "records"), settings)
+    assert "## Beyond the paper: success against the number of demonstrations" in page
+    assert "| 2 | 1 | not run | not run | not run |" in page
+    assert "No point of the curve has been run yet." in page and "```mermaid" not in page
+    run(tmp_path, settings=settings, only=("eval/bi-vla-minilm-two-target-2-demos*",))
+    assert (("two-target",), 2, 0) in fakes.calls["collect"]  # the point's own data
+    page = render_page(RecordStore(tmp_path / "records"), settings)
+    # the fakes place every Up trial and no Down one: 1 of 2 per run
+    assert "| 2 | 0 | 1/1 | 0/1 | 50 [" in page and "| 2 | 1 | 1/1 | 0/1 | 50 [" in page
+    assert "| 1 | 0 | not run |" in page  # the point at --demos is the per-task model's
+    assert 'x-axis "demonstrations per condition" [2]' in page and "line [50.0]" in page
+    assert "--curve 2" in page
+    assert (
+        "bi-vla-minilm-two-target-2-demos"
+        not in page.split("## Two-Source")[0].split("## Two-Target")[1]
+    )  # not a row of the paper's Two-Target table

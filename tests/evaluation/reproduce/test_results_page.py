@@ -45,7 +45,13 @@ def test_the_page_names_its_command_and_the_plan() -> None:
 
 
 @pytest.mark.parametrize(
-    "flags", [[], ["--trials", "20", "--steps", "5200", "--threads", "2"], ["--seeds", "0,1,2"]]
+    "flags",
+    [
+        [],
+        ["--trials", "20", "--steps", "5200", "--threads", "2"],
+        ["--seeds", "0,1,2"],
+        ["--seeds", "0,1", "--curve", "1,10,30"],
+    ],
 )
 def test_the_page_command_round_trips(flags: list[str], tmp_path: Path) -> None:
     page = write_page(tmp_path / "p.md", RecordStore(Path("results/reproduce")),

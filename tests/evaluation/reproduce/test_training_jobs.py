@@ -109,10 +109,12 @@ def test_a_failed_training_stops_the_others_and_is_recorded(slow_jobs, tmp_path)
 
 
 def test_a_job_spec_goes_through_json_unchanged(tmp_path: Path) -> None:
-    settings = quick_settings(jobs=2, seeds=(0, 3))
-    model = models(settings, siglip=False)[1]
-    spec = json.loads(json.dumps(job_spec(model, [tmp_path / "a"], settings, tmp_path / "o", True)))
-    assert parse_spec(spec) == (model, [tmp_path / "a"], settings, tmp_path / "o", True)
+    settings = quick_settings(jobs=2, seeds=(0, 3), curve=(2,))
+    for model in (models(settings, siglip=False)[1], models(settings, siglip=False)[-1]):
+        spec = job_spec(model, [tmp_path / "a"], settings, tmp_path / "o", True)
+        spec = json.loads(json.dumps(spec))
+        assert parse_spec(spec) == (model, [tmp_path / "a"], settings, tmp_path / "o", True)
+    assert model.curve == 2  # a curve point's model, its field included
 
 
 @pytest.mark.parametrize(
@@ -127,7 +129,7 @@ def test_a_bad_job_spec_is_refused_naming_what(change, message: str, tmp_path: P
     settings = quick_settings()
     spec = job_spec(models(settings, siglip=False)[0], [tmp_path], settings, tmp_path, False)
     change(spec)
-    with pytest.raises((TrainingJobError, ConfigError), match=re.escape(message)):
+    with pytest.raises(TrainingJobError, match=re.escape(message)):
         parse_spec(spec)
 
 
