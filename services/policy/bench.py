@@ -194,15 +194,17 @@ def training_rate(
     config: Any, steps: int, batch_size: int, device: str = "cpu", precision: str = "auto"
 ) -> dict[str, Any]:
     """Samples/s of ``steps`` timed optimizer steps (after one warm-up) on synthetic data, as
-    ``bivla train --precision PRECISION`` runs them: with ``config.frozen_blocks`` the per-frame
-    feature cache is on, and warm after the warm-up step (its steady state: every frame met
-    before); ``auto`` is bf16 autocast on CUDA and on a CPU with native bf16, else float32."""
+    ``bivla train --precision PRECISION`` runs them: the recipe's state dropout and image
+    shifts, so the per-frame feature cache of ``config.frozen_blocks`` is off (it serves
+    unshifted images only); ``auto`` is bf16 autocast on CUDA and on a CPU with native bf16,
+    else float32."""
     import torch
 
     from services.policy.data.samples import collate
     from services.policy.data.synthetic import SyntheticDabi
     from services.policy.modeling.act import BiVLAModel
     from services.policy.processing import compute_stats
+    from services.policy.training.augmentation import drop_state, shift_images
     from services.policy.training.loop import _step, autocast_dtype, feature_cache, make_optimizer
 
     data = SyntheticDabi(batch_size, config.chunk_size, config.image_size)
@@ -217,6 +219,7 @@ def training_rate(
 
     def step() -> None:
         batch = collate(samples, config, stats, emb, where)
+        batch = shift_images(drop_state(batch, train.state_dropout), train.image_shift)
         if cache is not None:
             batch.features = cache.features(samples, batch.images)
         _step(model, optimizer, batch, 10.0, dtype)

@@ -56,11 +56,11 @@ def test_training_is_measured_with_the_train_defaults_unless_told() -> None:
     assert training_recipe(shipped_like, 2, None).dim_model == shipped_like.dim_model
 
 
-def test_the_profile_runs_the_recipe_with_its_cache_and_autocast() -> None:
+def test_the_profile_runs_the_recipe_with_its_autocast_and_without_the_cache() -> None:
     report = training_profile(tiny_config(frozen_blocks=2), 2, 2, [], "bf16")
     assert report["frozen_blocks"] == 2 and report["precision"] == "bf16"
     steps = report["synthetic"]
-    assert steps["features"] > 0  # the cache's lookup is a part of its own
+    assert "features" not in steps  # the recipe shifts its images, which the cache cannot serve
     parts = ["data", "batch", "features", "forward", "loss", "backward", "optimizer"]
     assert sum(steps[k] for k in parts) == pytest.approx(steps["total"], rel=0.05)
     assert steps["forward.backbone"] > 0 and steps["backward.backbone"] > 0

@@ -20,10 +20,12 @@ from services.evaluation.reproduce.records import StageRecord
 
 COLLECT_S_PER_DEMO: Final = 6.0
 """Wall s per demonstration (70 s for 12 on 2026-12-15), services' start-up included."""
-TRAIN_SAMPLES_PER_S: Final = {1: 23.9, 2: 25.6}
-"""Training samples per wall s of ``bivla train``'s default (frozen 15, bf16, fused AdamW) by
-torch threads: at 2, a whole 3000-step run on 12 demonstrations (2026-12-18, 15.7 min); at 1,
-that scaled by the bench's one-to-two-thread ratio (21.0 / 22.5)."""
+TRAIN_SAMPLES_PER_S: Final = {1: 20.5, 2: 22.0}
+"""Training samples per wall s of ``bivla train``'s default (frozen 15, bf16, fused AdamW,
+image shifts and state dropout, so without the frozen trunk's feature cache) by torch threads:
+at 1, two 8000-step runs side by side on one task's 3 Up + 3 Down took 52 min each
+(2026-12-25, docs/experiments/2026-12-18-shift-dropout.md); at 2, that scaled by the bench's
+two-to-one-thread ratio (22.5 / 21.0)."""
 TINY_TRAIN_S_PER_STEP: Final = 0.6
 """Wall s per step of ``--quick``'s tiny model (5 models x 20 steps in 30 s, with loading)."""
 EVAL_CORE_S_PER_SIM_S: Final = 0.18

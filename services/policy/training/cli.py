@@ -16,6 +16,8 @@ from services.policy.training.config import (
     PRECISIONS,
     RECIPE_DECODER_LAYERS,
     RECIPE_FROZEN_BLOCKS,
+    RECIPE_IMAGE_SHIFT,
+    RECIPE_STATE_DROPOUT,
     RECIPE_STEPS,
     decoder_layers,
     frozen_blocks,
@@ -57,12 +59,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--state-noise", type=float, default=0.0, metavar="SIGMA",
                    help="Gaussian noise on the normalised follower state of every training "
                    "sample, in dataset stds (0: off)")  # fmt: skip
-    p.add_argument("--state-dropout", type=float, default=0.0, metavar="P",
+    p.add_argument("--state-dropout", type=float, default=RECIPE_STATE_DROPOUT, metavar="P",
                    help="replace the normalised follower state of a training sample by 0 with "
-                   "probability P, so the policy learns to read the images (0: off)")  # fmt: skip
-    p.add_argument("--image-shift", type=int, default=0, metavar="PX",
+                   "probability P, so the policy learns to read the images (0: off; default "
+                   "%(default)s)")  # fmt: skip
+    p.add_argument("--image-shift", type=int, default=RECIPE_IMAGE_SHIFT, metavar="PX",
                    help="random-shift augmentation: translate every training image by up to "
-                   "PX pixels in x and y (0: off)")  # fmt: skip
+                   "PX pixels in x and y (0: off, which lets the frozen trunk's feature cache "
+                   "work; default %(default)s)")  # fmt: skip
     p.add_argument("--ema", type=float, default=0.0, metavar="DECAY",
                    help="also keep an exponential moving average of the weights (e.g. 0.999) "
                    "and save it as the checkpoint OUT/ema (0: off)")  # fmt: skip

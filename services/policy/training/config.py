@@ -48,6 +48,16 @@ trials, 68.2 % against 61.5 % (docs/experiments/2026-12-18-steps8000.md); 3000 s
 default before, was never evaluated."""
 
 
+RECIPE_IMAGE_SHIFT = 4
+RECIPE_STATE_DROPOUT = 0.25
+"""``bivla train``'s ``--image-shift`` (px) and ``--state-dropout``, together: trained per task
+on the paper's budget (3 Up + 3 Down) on 2 seeds, they placed 198 of 200 on Two-Target against
+149 without, 190 against 127 on Two-Source and 71 against 23 on Three-ball (selection seeds
+500-549; docs/experiments/2026-12-18-shift-dropout.md). Each alone traded one task for the
+other (docs/experiments/2026-12-17-training-augmentations.md). The price: the frozen trunk's
+feature cache is off (the images change every step)."""
+
+
 PRECISIONS = ("auto", "bf16", "f32")
 """Training's forward-pass precisions (:attr:`TrainConfig.precision`)."""
 DECAY_SHARE = 0.25
@@ -85,14 +95,14 @@ class TrainConfig:
             state is replaced by 0 (the dataset mean; the targets stay clean; 0: off). Meant
             against the policy following its own joint-state drift (copycat) instead of
             correcting it from the images: on those samples the images and the instruction are
-            all it has. Off by default: alone it trades Two-Target for Two-Source
-            (docs/experiments/2026-12-17-training-augmentations.md).
+            all it has. Default :data:`RECIPE_STATE_DROPOUT`, with ``image_shift`` (alone it
+            traded Two-Target for Two-Source).
         image_shift: random translation of every training image by up to this many pixels
             in x and y (edge pixels repeated; each sample and camera its own shift; 0: off):
             the random-shift augmentation of DrQ, so the policy reads where the ball and the
-            gripper are from the picture rather than from the exact pixels of the demos. Off by
-            default: alone it trades Two-Source for Two-Target
-            (docs/experiments/2026-12-17-training-augmentations.md).
+            gripper are from the picture rather than from the exact pixels of the demos.
+            Default :data:`RECIPE_IMAGE_SHIFT`, with ``state_dropout`` (alone it traded
+            Two-Source for Two-Target).
         ema_decay: keep an exponential moving average of the weights with this decay and save
             it as the checkpoint ``out/ema`` beside the trained weights (0: off; 0.999 spans
             about the last 1000 steps). See :mod:`services.policy.training.averaging`.
@@ -102,7 +112,8 @@ class TrainConfig:
             resumes from ``out``, not from these.
         feature_cache_mb: memory bound, MiB, of the per-frame cache of the backbone's frozen
             lower trunk (model ``frozen_blocks`` > 0; see :mod:`.feature_cache`;
-            0: off). Not used with ``image_shift`` (the images change every step).
+            0: off). Not used with ``image_shift`` (the images change every step), so by default
+            only with ``image_shift=0``.
         precision: the forward pass's autocast: ``auto`` (bfloat16 on CUDA and on a CPU that
             computes it natively, AMX or AVX-512 BF16; float32 on other CPUs), ``bf16`` or
             ``f32``. The loss and the optimizer are float32 always.
@@ -123,8 +134,8 @@ class TrainConfig:
     lr_decay_steps: int = 0
     lr_min_ratio: float = 0.05
     state_noise: float = 0.0
-    state_dropout: float = 0.0
-    image_shift: int = 0
+    state_dropout: float = RECIPE_STATE_DROPOUT
+    image_shift: int = RECIPE_IMAGE_SHIFT
     ema_decay: float = 0.0
     keep_every: int = 0
     feature_cache_mb: int = 4096

@@ -13,6 +13,8 @@ from services.policy.training.cli import load_init, train_config_from
 from services.policy.training.config import (
     RECIPE_DECODER_LAYERS,
     RECIPE_FROZEN_BLOCKS,
+    RECIPE_IMAGE_SHIFT,
+    RECIPE_STATE_DROPOUT,
     decoder_layers,
     frozen_blocks,
 )
@@ -34,16 +36,21 @@ def test_train_decays_the_last_quarter_unless_told(tmp_path: Path) -> None:
     assert train_config_from(told).lr_scale(5199) == 1.0  # constant
 
 
-def test_train_augmentation_and_averaging_are_off_unless_told(tmp_path: Path) -> None:
+def test_train_shifts_and_drops_as_the_recipe_does_and_the_rest_is_off_unless_told(
+    tmp_path: Path,
+) -> None:
     base = ["train", "--dataset", "a", "--out", str(tmp_path)]
-    assert train_config_from(build_parser().parse_args(base)).state_noise == 0.0
+    default = train_config_from(build_parser().parse_args(base))
+    assert (default.image_shift, default.state_dropout) == (
+        RECIPE_IMAGE_SHIFT,
+        RECIPE_STATE_DROPOUT,
+    )
+    assert (default.image_shift, default.state_dropout) == (4, 0.25)  # what was measured
+    off = build_parser().parse_args([*base, "--image-shift", "0", "--state-dropout", "0"])
+    assert (train_config_from(off).image_shift, train_config_from(off).state_dropout) == (0, 0.0)
+    assert default.state_noise == 0.0
     told = build_parser().parse_args([*base, "--state-noise", "0.1"])
     assert train_config_from(told).state_noise == 0.1
-    dropped = build_parser().parse_args([*base, "--state-dropout", "0.5"])
-    assert train_config_from(dropped).state_dropout == 0.5
-    assert train_config_from(build_parser().parse_args(base)).image_shift == 0
-    told = build_parser().parse_args([*base, "--image-shift", "4"])
-    assert train_config_from(told).image_shift == 4
     assert train_config_from(build_parser().parse_args(base)).ema_decay == 0.0
     told = build_parser().parse_args([*base, "--ema", "0.999"])
     assert train_config_from(told).ema_decay == 0.999

@@ -38,7 +38,15 @@ def _fit(config: PolicyConfig, dataset, out: Path, steps: int, resume: bool = Fa
 @pytest.mark.slow
 def test_a_few_steps_overfit_a_tiny_dataset(tmp_path: Path) -> None:
     dataset = SyntheticDabi(size=2, image_size=(32, 18))
-    result = _fit(tiny_config(use_vae=False), dataset, tmp_path, steps=120, lr=1e-3)
+    result = _fit(
+        tiny_config(use_vae=False),
+        dataset,
+        tmp_path,
+        steps=120,
+        lr=1e-3,
+        image_shift=0,
+        state_dropout=0.0,
+    )  # the recipe's augmentations fight overfitting
     first, last = result.history[0]["loss"], result.history[-1]["loss"]
     assert last < first / 10, (first, last)
     assert result.step == 120
@@ -191,9 +199,10 @@ def test_each_augmentation_changes_what_the_model_is_fed_and_is_saved(
     tmp_path: Path, field: str, value: float
 ) -> None:
     dataset = SyntheticDabi(size=4, image_size=(32, 18))
-    clean = _fit(tiny_config(), dataset, tmp_path / "clean", steps=1, batch_size=2)
+    off = {"state_noise": 0.0, "state_dropout": 0.0, "image_shift": 0}  # the recipe has two on
+    clean = _fit(tiny_config(), dataset, tmp_path / "clean", steps=1, batch_size=2, **off)
     augmented = _fit(tiny_config(), dataset, tmp_path / field, steps=1, batch_size=2,
-                     **{field: value})  # fmt: skip
+                     **{**off, field: value})  # fmt: skip
     # same seed as the clean run, so only the augmentation can change the first loss
     assert augmented.history[0]["l1"] != clean.history[0]["l1"]
     saved = json.loads((tmp_path / field / "config.json").read_text())
