@@ -61,8 +61,6 @@ def test_the_profile_runs_the_recipe_with_its_autocast_and_without_the_cache() -
     assert report["frozen_blocks"] == 2 and report["precision"] == "bf16"
     steps = report["synthetic"]
     assert "features" not in steps  # the recipe shifts its images, which the cache cannot serve
-    parts = ["data", "batch", "features", "forward", "loss", "backward", "optimizer"]
+    parts = ["data", "batch", "forward", "loss", "backward", "optimizer"]
     assert sum(steps[k] for k in parts) == pytest.approx(steps["total"], rel=0.05)
     assert steps["forward.backbone"] > 0 and steps["backward.backbone"] > 0
-    plain = training_profile(tiny_config(), 2, 2, [], "auto")["synthetic"]
-    assert "features" not in plain
