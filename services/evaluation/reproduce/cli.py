@@ -59,7 +59,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=int, default=None, help="training steps per model")
     p.add_argument(
         "--seeds",
-        type=seed_list,
+        type=int_list,
         default=None,
         metavar="S,S,...",
         help="training seeds: one model of every configuration per seed (default 0; the "
@@ -67,7 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--curve",
-        type=seed_list,
+        type=int_list,
         default=None,
         metavar="N,N,...",
         help="also the demonstrations curve: Bi-VLA (MiniLM) on Two-Target trained on N "
@@ -114,7 +114,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def seed_list(text: str) -> tuple[int, ...]:
+def int_list(text: str) -> tuple[int, ...]:
     """``0,1,2`` -> ``(0, 1, 2)`` (``--seeds``, ``--curve``).
 
     Raises:

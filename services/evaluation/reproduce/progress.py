@@ -6,10 +6,10 @@ recipe (every model and training field the code would train with: a new default 
 evaluation's settings and the weights hash its model's training record holds. So records
 chain: new collection settings retrain, new weights re-evaluate, and other settings (workers,
 threads) change nothing. A training is keyed on its collections' settings, not their bytes: the
-same collection made on another machine or install can differ in a few pixels of its videos
-(measured: services/evaluation/README.md), and keying on bytes retrained every finished model
-whenever one stage left needed the data again. The data hash a training read is in its record
-(``results["data_sha256"]``).
+same collection made on another install has other bytes (its parquet and mp4 files record
+their writers' versions: docs/experiments/2026-12-18-shift-dropout.md), and keying on bytes
+retrained every finished model whenever one stage left needed the data again. The data hash
+a training read is in its record (``results["data_sha256"]``).
 
 A stage **must run** when it is not done (and, with ``only`` patterns, is selected), or when
 it is done but its output is gone from this machine and a stage that must run reads it: an
@@ -59,14 +59,9 @@ def eval_stage_name(model: ModelPlan, task: str, swap: bool) -> str:
 def evaluations(model: ModelPlan, settings: Settings) -> list[tuple[str, bool]]:
     """(task, instruction swap) pairs ``model`` is evaluated on."""
     pairs = [(task, False) for task in model.tasks]
-    if (
-        settings.swap
-        and model.variant == "bi-vla"
-        and TWO_TARGET in model.tasks
-        and (
-            model.curve is None  # a curve point: success against data, not language following
-        )
-    ):
+    # a curve point measures success against data, not language following: no swap
+    bi_vla_two_target = model.variant == "bi-vla" and TWO_TARGET in model.tasks
+    if settings.swap and bi_vla_two_target and model.curve is None:
         pairs.append((TWO_TARGET, True))
     return pairs
 
