@@ -21,6 +21,7 @@ from pathlib import Path
 from bivla.errors import ConfigError
 from services.evaluation.reproduce.plan import Settings, quick_settings
 from services.evaluation.reproduce.progress import Progress
+from services.policy.runtime.names import RUNTIMES
 from services.simulator import gl
 
 COMMITTED_RECORDS = Path("results/reproduce")
@@ -89,6 +90,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="trainings at once, each in its own process (default 1; 2 with --threads 1 on a "
         "2-core machine: about half the training time)",
     )
+    p.add_argument(
+        "--runtime",
+        choices=RUNTIMES,
+        default=None,
+        help="the evaluations' inference runtime (default auto; --quick: torch)",
+    )
     p.add_argument("--no-swap", action="store_true", help="skip the instruction-swap runs")
     p.add_argument(
         "--records",
@@ -131,7 +138,7 @@ def int_list(text: str) -> tuple[int, ...]:
 def settings_from(args: argparse.Namespace) -> Settings:
     """The :class:`Settings` of the command line (``--quick`` first, then each flag given)."""
     flags = ("demos", "trials", "steps", "batch_size", "time_limit", "workers", "threads", "jobs",
-             "seeds", "curve")  # fmt: skip
+             "seeds", "curve", "runtime")  # fmt: skip
     changes = {name: getattr(args, name) for name in flags if getattr(args, name) is not None}
     if args.no_swap:
         changes["swap"] = False
@@ -198,6 +205,7 @@ def _command(args: argparse.Namespace) -> str:
         "workers",
         "threads",
         "jobs",
+        "runtime",
         "records",
     ):
         value = getattr(args, flag)

@@ -25,6 +25,7 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Final
 
 from bivla.errors import ConfigError
+from services.policy.runtime.names import RUNTIMES
 
 TWO_TARGET: Final = "two-target"
 TWO_SOURCE: Final = "two-source"
@@ -120,7 +121,10 @@ class Settings:
         jobs: trainings at once, each in a process of its own (1: in this process, one after
         the other; 2 with one thread each suits a 2-core machine). How the run goes, not what
         it trains: no record depends on it. curve: demonstrations per condition of the
-        demonstrations curve's points (empty: no curve; see the module docstring).
+        demonstrations curve's points (empty: no curve; see the module docstring). runtime:
+        the evaluations' inference runtime (``bivla eval --runtime``; ``--quick``: torch,
+        which spares the tiny models their OpenVINO exports). How the run goes, like jobs: no
+        record depends on it.
     """
 
     quick: bool = False
@@ -138,6 +142,7 @@ class Settings:
     threads: int = 1
     jobs: int = 1
     curve: tuple[int, ...] = ()
+    runtime: str = "auto"
     model: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -146,6 +151,8 @@ class Settings:
         for name, low in least.items():
             if getattr(self, name) < low:
                 raise ConfigError(f"{name}={getattr(self, name)}: must be at least {low}")
+        if self.runtime not in RUNTIMES:
+            raise ConfigError(f"runtime={self.runtime!r}: expected one of {list(RUNTIMES)}")
         seeds = self.seeds
         if not seeds or len(set(seeds)) != len(seeds) or any(s < 0 for s in seeds):
             raise ConfigError(f"seeds={list(seeds)}: expected distinct seeds >= 0, at least one")
@@ -193,6 +200,7 @@ def quick_settings(**changes: Any) -> Settings:
         time_limit=1.0,
         swap=False,
         workers=0,
+        runtime="torch",
         model=QUICK_MODEL,
     )
     values.update(changes)

@@ -280,7 +280,7 @@ class Reproduction:
                           out=self.out / self.eval_name(model, task, swap), trials=s.trials,
                           seed=EVAL_SEED, workers=s.workers, instruction_swap=swap,
                           time_limit=s.time_limit, videos=s.videos,
-                          method=model.method)  # fmt: skip
+                          method=model.method, runtime=s.runtime)  # fmt: skip
 
     def evaluate(self, model: ModelPlan, task: str, swap: bool) -> None:
         from services.evaluation.evaluate import evaluate
@@ -319,6 +319,8 @@ def eval_command(config: Any) -> str:
         parts.append(f"--time-limit {config.time_limit:g}")
     if config.instruction_swap:
         parts.append("--instruction-swap")
+    if config.runtime != "auto":
+        parts.append(f"--runtime {config.runtime}")
     if config.method:
         parts.append(f"--method '{config.method}'")
     return " ".join(parts)

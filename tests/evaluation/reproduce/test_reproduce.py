@@ -244,6 +244,7 @@ def test_the_results_page_sets_our_numbers_beside_the_papers(fakes: Fakes, tmp_p
     assert "## Language following: instruction swap" in page
     assert "not run: `bivla reproduce --quick --records" in page
     assert "--only eval/bi-vla-siglip-two-target/two-target`" in page
-    assert "bivla eval --policy" in page and "--time-limit 1 --method 'Bi-ACT'" in page
+    assert "bivla eval --policy" in page
+    assert "--time-limit 1 --runtime torch --method 'Bi-ACT'" in page
     assert "`bivla collect --task two-target --per-condition 1 --seed 0" in page
     assert "record `" + str(tmp_path / "out/records/eval/bi-act-two-target/two-target.json") in page
