@@ -204,7 +204,7 @@ def training_rate(
     from services.policy.data.synthetic import SyntheticDabi
     from services.policy.modeling.act import BiVLAModel
     from services.policy.processing import compute_stats
-    from services.policy.training.augmentation import drop_state, shift_images
+    from services.policy.training.augmentation import augment
     from services.policy.training.loop import _step, autocast_dtype, feature_cache, make_optimizer
 
     data = SyntheticDabi(batch_size, config.chunk_size, config.image_size)
@@ -219,7 +219,7 @@ def training_rate(
 
     def step() -> None:
         batch = collate(samples, config, stats, emb, where)
-        batch = shift_images(drop_state(batch, train.state_dropout), train.image_shift)
+        batch = augment(batch, train)
         if cache is not None:
             batch.features = cache.features(samples, batch.images)
         _step(model, optimizer, batch, 10.0, dtype)

@@ -20,6 +20,9 @@ NOT_RECIPE = frozenset(
 )  # fmt: skip
 """Fields left out of :func:`recipe`: in the training key already (steps, batch, seed,
 variant, encoder), or how a run is executed rather than what it learns."""
+ADDED_OFF = {"paint_balls": 0.0}
+"""Fields added after records were made, at the value that trains as before they existed:
+left out of :func:`recipe` at that value, so a new option that is off retrains nothing."""
 
 
 def policy_config(model: ModelPlan, settings: Settings, text_dim: int) -> Any:
@@ -49,13 +52,18 @@ def train_config(settings: Settings, seed: int = 0) -> Any:
 
 def recipe(model: ModelPlan, settings: Settings) -> dict[str, Any]:
     """What ``model`` would be trained with, as plain JSON: every field of its model and
-    training configurations but :data:`NOT_RECIPE`. Part of a training stage's key, so a
-    record made by an older recipe (another decoder depth, learning rate, augmentation...)
-    does not count as done (``{"policy": {...}, "training": {...}}``)."""
+    training configurations but :data:`NOT_RECIPE` (and :data:`ADDED_OFF` ones when off).
+    Part of a training stage's key, so a record made by an older recipe (another decoder
+    depth, learning rate, augmentation...) does not count as done
+    (``{"policy": {...}, "training": {...}}``)."""
     template = policy_config(model, settings, 1 if model.variant == "bi-vla" else 0)
     parts = {"policy": template, "training": train_config(settings)}
     return {
-        name: {k: v for k, v in dataclasses.asdict(part).items() if k not in NOT_RECIPE}
+        name: {
+            k: v
+            for k, v in dataclasses.asdict(part).items()
+            if k not in NOT_RECIPE and not (k in ADDED_OFF and v == ADDED_OFF[k])
+        }
         for name, part in parts.items()
     }
 

@@ -67,6 +67,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="random-shift augmentation: translate every training image by up to "
                    "PX pixels in x and y (0: off, which lets the frozen trunk's feature cache "
                    "work; default %(default)s)")  # fmt: skip
+    p.add_argument("--paint-balls", type=float, default=0.0, metavar="P",
+                   help="paint a ball-like disc at a random place into each training image with "
+                   "probability P: balls the policy must learn not to act on (0: off)")  # fmt: skip
     p.add_argument("--ema", type=float, default=0.0, metavar="DECAY",
                    help="also keep an exponential moving average of the weights (e.g. 0.999) "
                    "and save it as the checkpoint OUT/ema (0: off)")  # fmt: skip
@@ -125,7 +128,8 @@ def train_config_from(args: argparse.Namespace) -> Any:
         save_every=args.save_every, device=args.device, threads=args.threads,
         lr_decay_steps=default_lr_decay_steps(args.steps) if decay is None else decay,
         state_noise=args.state_noise, state_dropout=args.state_dropout,
-        image_shift=args.image_shift, ema_decay=args.ema, keep_every=args.keep_every,
+        image_shift=args.image_shift, paint_balls=args.paint_balls, ema_decay=args.ema,
+        keep_every=args.keep_every,
         feature_cache_mb=args.feature_cache_mb, precision=args.precision,
     )  # fmt: skip
 

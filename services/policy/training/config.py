@@ -103,6 +103,10 @@ class TrainConfig:
             gripper are from the picture rather than from the exact pixels of the demos.
             Default :data:`RECIPE_IMAGE_SHIFT`, with ``state_dropout`` (alone it traded
             Two-Source for Two-Target).
+        paint_balls: probability with which each training image gets a ball-like disc
+            painted at a random place (:func:`~.augmentation.paint_balls`; 0: off): balls the
+            policy must not act on. Off by default: not measured yet
+            (docs/experiments/2026-12-25-three-ball-distractor.md).
         ema_decay: keep an exponential moving average of the weights with this decay and save
             it as the checkpoint ``out/ema`` beside the trained weights (0: off; 0.999 spans
             about the last 1000 steps). See :mod:`services.policy.training.averaging`.
@@ -112,8 +116,8 @@ class TrainConfig:
             resumes from ``out``, not from these.
         feature_cache_mb: memory bound, MiB, of the per-frame cache of the backbone's frozen
             lower trunk (model ``frozen_blocks`` > 0; see :mod:`.feature_cache`;
-            0: off). Not used with ``image_shift`` (the images change every step), so by default
-            only with ``image_shift=0``.
+            0: off). Not used with ``image_shift`` or ``paint_balls`` (the images change every
+            step), so by default only with ``image_shift=0``.
         precision: the forward pass's autocast: ``auto`` (bfloat16 on CUDA and on a CPU that
             computes it natively, AMX or AVX-512 BF16; float32 on other CPUs), ``bf16`` or
             ``f32``. The loss and the optimizer are float32 always.
@@ -136,6 +140,7 @@ class TrainConfig:
     state_noise: float = 0.0
     state_dropout: float = RECIPE_STATE_DROPOUT
     image_shift: int = RECIPE_IMAGE_SHIFT
+    paint_balls: float = 0.0
     ema_decay: float = 0.0
     keep_every: int = 0
     feature_cache_mb: int = 4096
@@ -150,6 +155,8 @@ class TrainConfig:
             raise PolicyConfigError(
                 f"state_noise={self.state_noise}: must be in [0, {MAX_STATE_NOISE}] (dataset stds)"
             )
+        if not 0.0 <= self.paint_balls <= 1.0:
+            raise PolicyConfigError(f"paint_balls={self.paint_balls}: must be in [0, 1]")
         if not 0.0 <= self.state_dropout <= MAX_STATE_DROPOUT:
             raise PolicyConfigError(
                 f"state_dropout={self.state_dropout}: must be in [0, {MAX_STATE_DROPOUT}]"

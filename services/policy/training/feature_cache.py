@@ -8,7 +8,7 @@ the same convolutions on the same pixels, only not repeated.
 
 A frame is known by its sample's ``dataset_index``, ``episode_index`` and ``frame_index``; a
 sample without them (a user's own dataset class) is computed every time. Augmented images
-(``image_shift``) change every step, so training does not use the cache then.
+(``image_shift``, ``paint_balls``) change every step, so training does not use the cache then.
 """
 
 from __future__ import annotations

@@ -33,7 +33,7 @@ from services.policy.errors import BackboneWeightsError, PolicyConfigError
 from services.policy.modeling.act import BiVLAModel, act_loss
 from services.policy.modeling.backbone import packaged_lite0_weights
 from services.policy.processing import NormStats
-from services.policy.training.augmentation import drop_state, perturb_state, shift_images
+from services.policy.training.augmentation import augment
 from services.policy.training.averaging import EMA_FOLDER, WeightAverage, start_average
 from services.policy.training.config import TrainConfig
 from services.policy.training.feature_cache import LowerFeatureCache
@@ -187,8 +187,8 @@ def feature_cache(model: BiVLAModel, train: TrainConfig) -> LowerFeatureCache | 
     not augmented (see :mod:`services.policy.training.feature_cache`)."""
     if model.config.frozen_blocks == 0 or train.feature_cache_mb == 0:
         return None
-    if train.image_shift:
-        log.info("feature cache off: image_shift changes the images every step")
+    if train.image_shift or train.paint_balls:
+        log.info("feature cache off: image_shift or paint_balls change the images every step")
         return None
     return LowerFeatureCache(model.backbone, train.feature_cache_mb)
 
@@ -358,9 +358,7 @@ class _Run:
         self.step = step
         for samples in loader:
             batch = collate(samples, self.config, self.stats, embeddings, device)
-            batch = perturb_state(batch, self.train.state_noise)
-            batch = drop_state(batch, self.train.state_dropout)
-            batch = shift_images(batch, self.train.image_shift)
+            batch = augment(batch, self.train)
             if self.features is not None:
                 batch.features = self.features.features(samples, batch.images)
             lr_scale = set_learning_rates(self.optimizer, self.train, step)

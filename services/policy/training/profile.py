@@ -33,7 +33,7 @@ from torch import nn
 from services.policy.data.samples import collate
 from services.policy.modeling.act import BiVLAModel, act_loss
 from services.policy.processing import NormStats
-from services.policy.training.augmentation import drop_state, perturb_state, shift_images
+from services.policy.training.augmentation import augment
 from services.policy.training.config import TrainConfig
 from services.policy.training.feature_cache import LowerFeatureCache
 
@@ -179,9 +179,7 @@ class _Passes:
     def _batch(self, samples: Sequence[Mapping[str, Any]]) -> Any:
         batch = collate(samples, self.model.config, self.stats, self.embeddings,
                         torch.device("cpu"))  # fmt: skip
-        batch = perturb_state(batch, self.train.state_noise)
-        batch = drop_state(batch, self.train.state_dropout)
-        return shift_images(batch, self.train.image_shift)
+        return augment(batch, self.train)
 
 
 def _with_parts(row: dict[str, float], parts: dict[str, float]) -> dict[str, float]:

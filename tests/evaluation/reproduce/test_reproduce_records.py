@@ -162,6 +162,23 @@ def test_a_new_recipe_default_retrains_every_model(fakes, tmp_path, monkeypatch)
     assert len(made["eval"]) == EVALUATED
 
 
+def test_an_option_added_later_is_no_new_recipe_while_off(fakes, tmp_path, monkeypatch) -> None:
+    run(tmp_path)
+    calls(fakes)
+    trained = RecordStore(tmp_path / "records").get("train/bi-act-two-target")
+    assert trained is not None
+    # the key of a record made before `paint_balls` existed: the field is not there
+    assert "paint_balls" not in trained.key["recipe"]["training"]
+    old = training.train_config
+
+    def painting(settings: Settings, seed: int = 0) -> object:
+        return dataclasses.replace(old(settings, seed), paint_balls=0.5)
+
+    monkeypatch.setattr(training, "train_config", painting)
+    run(tmp_path)
+    assert len(calls(fakes)["train"]) == TRAINED  # turned on, it is a new recipe
+
+
 def test_another_training_seed_trains_every_configuration_again_beside_the_first(
     fakes, tmp_path
 ) -> None:

@@ -1,5 +1,5 @@
-"""Training-time augmentation: state noise, state dropout and image shifts change only what they
-should."""
+"""Training-time augmentation: state noise, state dropout, image shifts and painted balls change
+only what they should."""
 
 from __future__ import annotations
 
@@ -7,7 +7,15 @@ import pytest
 import torch
 
 from services.policy.modeling.act import PolicyBatch
-from services.policy.training.augmentation import drop_state, perturb_state, shift_images
+from services.policy.training.augmentation import (
+    PAINT_RADIUS,
+    augment,
+    drop_state,
+    paint_balls,
+    perturb_state,
+    shift_images,
+)
+from services.policy.training.config import TrainConfig
 
 
 def test_state_noise_perturbs_only_the_state_by_sigma() -> None:
@@ -61,3 +69,40 @@ def test_image_shift_translates_each_image_by_at_most_the_pixels() -> None:
         offsets.add((dy, dx))
     assert len(offsets) > 1, "every image got the same shift"
     assert torch.equal(batch.images, images)  # the input batch is not modified
+
+
+def _grey(b: int, h: int = 90, w: int = 160) -> PolicyBatch:
+    images = torch.full((b, 2, 3, h, w), 0.5)
+    return PolicyBatch(torch.zeros(b, 15), images, None, torch.zeros(b, 2, 15), None)
+
+
+def test_painted_balls_are_reddish_discs_of_the_radius_range_at_the_rate() -> None:
+    batch = _grey(200)
+    assert paint_balls(batch, 0.0) is batch
+    torch.manual_seed(2)
+    painted = paint_balls(batch, 0.5).images.reshape(400, 3, 90, 160)
+    changed = (painted - 0.5).abs().amax(dim=1) > 1e-6  # (400, H, W)
+    areas = changed.sum(dim=(1, 2)).float()
+    hit = areas > 0
+    assert float(hit.float().mean()) == pytest.approx(0.5, abs=0.08)
+    low, high = PAINT_RADIUS
+    inside = areas[hit]  # a disc's area, anti-aliased rim included; cut where it leaves the image
+    assert float(inside.max()) <= 3.1416 * (high + 1) ** 2
+    assert float(inside.median()) >= 3.1416 * (low - 1) ** 2
+    for picture, mask in zip(painted[hit][:20], changed[hit][:20], strict=True):
+        rows, cols = mask.nonzero(as_tuple=True)
+        assert int(rows.max() - rows.min()) <= 2 * high + 2  # one compact disc, not scattered
+        assert int(cols.max() - cols.min()) <= 2 * high + 2
+        core = picture[:, mask].mean(dim=1)
+        assert float(core[0]) > float(core[1]) and float(core[0]) > float(core[2])  # red
+    assert float(painted.min()) >= 0.0 and float(painted.max()) <= 1.0
+    assert torch.equal(batch.images, torch.full_like(batch.images, 0.5))  # input untouched
+
+
+def test_augment_applies_each_setting_and_nothing_when_all_are_off() -> None:
+    batch = _grey(8)
+    off = TrainConfig(state_dropout=0.0, image_shift=0)
+    assert augment(batch, off) is batch
+    torch.manual_seed(3)
+    painted = augment(batch, TrainConfig(state_dropout=0.0, image_shift=0, paint_balls=1.0))
+    assert not torch.equal(painted.images, batch.images) and painted.state is batch.state

@@ -95,6 +95,7 @@ def test_the_cache_is_used_only_for_frozen_blocks_and_plain_images() -> None:
     assert isinstance(feature_cache(frozen, plain), LowerFeatureCache)
     assert feature_cache(full, plain) is None
     assert feature_cache(frozen, TrainConfig()) is None  # the recipe shifts its images
+    assert feature_cache(frozen, TrainConfig(image_shift=0, paint_balls=0.5)) is None
     assert feature_cache(frozen, TrainConfig(image_shift=0, feature_cache_mb=0)) is None
     with pytest.raises(PolicyConfigError, match="feature_cache_mb=-1"):
         TrainConfig(feature_cache_mb=-1)

@@ -191,7 +191,12 @@ def test_same_seed_gives_the_same_first_loss(tmp_path: Path) -> None:
     assert again.history[0]["l1"] == first.history[0]["l1"]
 
 
-AUGMENTATIONS = [("state_noise", 0.3), ("state_dropout", 0.9), ("image_shift", 3)]
+AUGMENTATIONS = [
+    ("state_noise", 0.3),
+    ("state_dropout", 0.9),
+    ("image_shift", 3),
+    ("paint_balls", 1.0),
+]
 
 
 @pytest.mark.parametrize(("field", "value"), AUGMENTATIONS)

@@ -29,6 +29,8 @@ def test_augmentation_out_of_range_is_refused_naming_the_field() -> None:
         TrainConfig(state_dropout=1.0)
     with pytest.raises(PolicyConfigError, match="image_shift=17"):
         TrainConfig(image_shift=17)
+    with pytest.raises(PolicyConfigError, match=r"paint_balls=1\.5"):
+        TrainConfig(paint_balls=1.5)
 
 
 @pytest.mark.parametrize(
