@@ -40,8 +40,12 @@ def test_the_committed_results_page_is_the_records_regenerated(tmp_path, monkeyp
 
 def test_the_page_names_its_command_and_the_plan() -> None:
     text = PAGE.read_text()
-    assert "--quick" not in page_command(text)
-    assert "8 training configurations" in text and "all three tasks" not in text
+    flags = page_command(text)
+    assert "--quick" not in flags
+    # the paper's 8 configurations, plus one per point of a demonstrations curve
+    settings = settings_from(reproduce_args(flags))
+    expected = 8 + sum(n != settings.demos for n in settings.curve_points())
+    assert f"{expected} training configurations" in text and "all three tasks" not in text
 
 
 @pytest.mark.parametrize(
