@@ -84,6 +84,14 @@ def test_bad_settings_are_refused_naming_the_field(flags: list[str], message: st
         settings_from(reproduce_args(flags))
 
 
+def test_a_runtime_the_evaluations_cannot_use_is_refused_and_quick_uses_torch() -> None:
+    with pytest.raises(ConfigError, match=re.escape("runtime='onnx': expected one of")):
+        Settings(runtime="onnx")  # as a job file could say; the flag has choices
+    assert quick_settings().runtime == "torch" and Settings().runtime == "auto"
+    given = settings_from(reproduce_args(["--runtime", "openvino"]))
+    assert given.runtime == "openvino"
+
+
 def test_training_threads_reach_the_train_command(tmp_path: Path) -> None:
     settings = settings_from(reproduce_args(["--threads", "2", "--steps", "5200"]))
     assert (settings.threads, settings.steps) == (2, 5200)
