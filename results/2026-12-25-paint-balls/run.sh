@@ -5,7 +5,8 @@
 # Two-Source collection (`bivla reproduce --only collect/two-source`, operator seeds 0-2 and
 # 1000-1002); the comparison: that round's `sd-two-source-seed-S` weights (today's recipe,
 # the same command without --paint-balls).
-# Usage: run.sh train SEED [P]     (P: the probability, default 0.5)
+# Usage: run.sh train SEED [P]     (P: the probability, default 0.5; RESUME=1 continues an
+#                                  interrupted run from its last checkpoint)
 #        run.sh eval CKPT TASK NAME [FIRST_SEED] [TRIALS]
 set -e
 B=${BIVLA:-bivla}
@@ -16,7 +17,7 @@ if [ "$1" = train ]; then
   R=$D/pt-two-source-seed-$seed
   echo "train paint $p seed $seed $(date +%T)"
   $B train --dataset $D/data/two-source --variant bi-vla --encoder minilm --paint-balls "$p" \
-    --seed "$seed" --threads 1 --no-progress --out $R > $R.train.log 2>&1
+    --seed "$seed" --threads 1 --no-progress --out $R ${RESUME:+--resume} >> $R.train.log 2>&1
   echo "trained paint $p seed $seed $(date +%T)"
 else
   ckpt=$2
