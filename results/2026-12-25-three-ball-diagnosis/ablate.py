@@ -49,7 +49,8 @@ def moved(name: str, xy: tuple[float, float]) -> type[tasks.ThreeBall]:
 
 
 tasks.TASKS.update({NoBeyond.name: NoBeyond, NoOtherSource.name: NoOtherSource})
-assert THREE_BALL.balls == ("ball", "distractor1", "distractor2")
+if THREE_BALL.balls != ("ball", "distractor1", "distractor2"):
+    raise SystemExit(f"Three-ball's balls changed ({THREE_BALL.balls}): revisit the variants")
 
 
 def main() -> None:
