@@ -4,7 +4,8 @@
 # (ablate.py: `bivla eval`'s own code on scenes that differ from Three-ball by one ball).
 # The weights: results/2026-12-18-shift-dropout/run.sh (candidate = today's recipe, `sd-`;
 # baseline = the recipe before image shifts and state dropout, `pb-`), code at commit b7f7e4d.
-# Usage: run.sh CKPT_DIR (holding sd-two-source-seed-{0,1} and pb-two-source-seed-0)
+# Usage: run.sh CKPT_DIR (holding sd-two-source-seed-{0,1} and pb-two-source-seed-0), from the
+# repository root with its .venv active
 set -e
 W=${1:-/tmp/f15}
 D=$(dirname "$0")
