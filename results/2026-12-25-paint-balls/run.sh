@@ -6,7 +6,8 @@
 # 1000-1002); the comparison: that round's `sd-two-source-seed-S` weights (today's recipe,
 # the same command without --paint-balls).
 # Usage: run.sh train SEED [P]     (P: the probability, default 0.5; RESUME=1 continues an
-#                                  interrupted run from its last checkpoint)
+#                                  interrupted run from its last checkpoint; TASK=two-target
+#                                  trains on DIR/data/two-target, default two-source)
 #        run.sh eval CKPT TASK NAME [FIRST_SEED] [TRIALS]
 set -e
 B=${BIVLA:-bivla}
@@ -14,11 +15,12 @@ D=${DIR:-/tmp/f15}
 if [ "$1" = train ]; then
   seed=$2
   p=${3:-0.5}
-  R=$D/pt-two-source-seed-$seed
-  echo "train paint $p seed $seed $(date +%T)"
-  $B train --dataset $D/data/two-source --variant bi-vla --encoder minilm --paint-balls "$p" \
+  task=${TASK:-two-source}
+  R=$D/pt-$task-seed-$seed
+  echo "train paint $p $task seed $seed $(date +%T)"
+  $B train --dataset $D/data/$task --variant bi-vla --encoder minilm --paint-balls "$p" \
     --seed "$seed" --threads 1 --no-progress --out $R ${RESUME:+--resume} >> $R.train.log 2>&1
-  echo "trained paint $p seed $seed $(date +%T)"
+  echo "trained paint $p $task seed $seed $(date +%T)"
 else
   ckpt=$2
   task=$3

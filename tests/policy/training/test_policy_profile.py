@@ -10,7 +10,7 @@ from services.policy.data.synthetic import SyntheticDabi
 from services.policy.modeling.act import BiVLAModel
 from services.policy.processing import compute_stats
 from services.policy.training.config import TrainConfig
-from services.policy.training.loop import make_optimizer
+from services.policy.training.loop import feature_cache, make_optimizer
 from services.policy.training.profile import profile_steps, random_fetch
 
 
@@ -34,3 +34,22 @@ def test_every_part_of_a_step_is_timed_and_they_add_up(variant: str) -> None:
     inner = sum(v for k, v in report.items() if k.startswith("backward."))
     assert inner == pytest.approx(report["backward"], rel=0.05)
     assert report["samples_per_s"] > 0
+
+
+def test_with_unshifted_images_the_cache_lookup_is_a_timed_part_of_the_step() -> None:
+    # the recipe's image shift turns the cache off, so this is the path of `--image-shift 0`
+    torch.manual_seed(0)
+    config = tiny_config(frozen_blocks=2)
+    data = SyntheticDabi(8, config.chunk_size, config.image_size)
+    fetch = random_fetch(data, 2)
+    model, train = BiVLAModel(config), TrainConfig(batch_size=2, image_shift=0)
+    cache = feature_cache(model, train)
+    assert cache is not None
+    report = profile_steps(
+        model, make_optimizer(model, train), fetch, compute_stats(fetch(0)),
+        fake_embeddings(data.tasks), train, 3, cache=cache,
+    )  # fmt: skip
+    assert report["features"] > 0
+    steps = ["data", "batch", "features", "forward", "loss", "backward", "optimizer"]
+    assert sum(report[k] for k in steps) == pytest.approx(report["total"], rel=0.05)
+    assert cache.hits > 0  # the later steps met frames the first one stored
