@@ -16,6 +16,10 @@ def encode_video(
 ) -> None:
     """Write ``frames`` ``(F, H, W, 3)`` uint8 RGB to an MP4 at ``fps`` (pts = frame index).
 
+    One encoder thread: x264's frame threads made the same frames encode to different bytes
+    now and then (1 in 6 here), so the same demonstrations got another data hash; at these
+    image sizes one thread was also faster.
+
     Raises:
         EpisodeError: no frames, or a width/height that is odd (yuv420p needs even sizes).
         OSError: the file cannot be written (the caller turns it into a StorageError).
@@ -29,7 +33,7 @@ def encode_video(
         stream = container.add_stream(codec, rate=fps)
         stream.width, stream.height, stream.pix_fmt = width, height, "yuv420p"
         stream.time_base = Fraction(1, fps)
-        stream.options = {"crf": str(crf), "preset": "veryfast", "g": "10"}
+        stream.options = {"crf": str(crf), "preset": "veryfast", "g": "10", "threads": "1"}
         for index, image in enumerate(frames):
             frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(image), format="rgb24")
             frame.pts = index

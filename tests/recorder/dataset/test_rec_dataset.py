@@ -197,3 +197,18 @@ def test_info_names_the_codec_the_videos_were_written_with(tmp_path: Path) -> No
     video = tmp_path / "ds/videos/observation.images.overhead/chunk-000/file-000.mp4"
     assert info["features"]["observation.images.overhead"]["info"]["video.codec"] == "mpeg4"
     assert probe_video(video)["codec"] == "mpeg4"
+
+
+def test_videos_are_encoded_on_one_thread_so_the_same_frames_give_the_same_bytes(
+    tmp_path: Path,
+) -> None:
+    # x264's threads made a demonstration's bytes (and the data hash) differ now and then;
+    # x264 writes its settings into the stream, so they are read back from the file
+    from services.recorder.dataset.video import encode_video
+
+    frames = np.random.default_rng(0).integers(0, 255, (12, 126, 224, 3), dtype=np.uint8)
+    first, second = tmp_path / "a.mp4", tmp_path / "b.mp4"
+    encode_video(first, frames, 100)
+    encode_video(second, frames, 100)
+    assert b" threads=1 " in first.read_bytes()
+    assert first.read_bytes() == second.read_bytes()
