@@ -16,6 +16,7 @@ import argparse
 import json
 import shlex
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from bivla.errors import ConfigError
@@ -117,6 +118,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     what.add_argument(
         "--report", action="store_true", help="write the results page from the records; run nothing"
     )
+    what.add_argument(
+        "--adopt",
+        action="append",
+        default=[],
+        metavar="STAGE=DIR",
+        help="record the finished `bivla train` run in DIR as the training STAGE (e.g. "
+        "train/bi-vla-minilm-two-source-seed-1=runs/mine), after checking that its recipe, "
+        "steps, batch, seed and demonstrations are the stage's; run nothing else; repeatable",
+    )
     p.add_argument("--json", action="store_true", help="with --status: JSON on stdout")
     p.set_defaults(func=run)
 
@@ -175,8 +185,18 @@ def run(args: argparse.Namespace) -> int:
     reproduction = Reproduction(options, say)
     if args.status:
         return _status(reproduction.ledger.progress, records, args.json)
+    if args.adopt:
+        return _adopt(reproduction.adopt, args.adopt)
     reproduction.run()
     print(results)
+    return 0
+
+
+def _adopt(adopt: Callable[[str, Path], None], adoptions: list[str]) -> int:
+    from services.evaluation.reproduce.adoption import parse_adoption
+
+    for stage, folder in [parse_adoption(text) for text in adoptions]:  # all parsed first
+        adopt(stage, folder)
     return 0
 
 

@@ -28,6 +28,8 @@ DATASET_FILES: Final = (
     "data/**/*.parquet",
     "videos/**/*.mp4",
 )
+DEMONSTRATION_FILES: Final = ("meta/tasks.parquet", "data/**/*.parquet")
+"""The files of a dataset that hold its demonstrations' states, actions and tasks (no videos)."""
 WEIGHTS_FILE: Final = "model.safetensors"
 TRAIN_LOG_ROWS: Final = 60
 """Most rows of a training log kept in a record (evenly spaced, the last always kept)."""
@@ -47,15 +49,22 @@ def file_sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-def dataset_hash(root: Path) -> str | None:
-    """The content hash of the dataset at ``root`` (``None``: no dataset there)."""
+def dataset_hash(root: Path, patterns: tuple[str, ...] = DATASET_FILES) -> str | None:
+    """The content hash of the dataset at ``root`` (``None``: no dataset there): of the files
+    ``patterns`` match, each with its path."""
     if not (root / "meta" / "info.json").is_file():
         return None
-    files = sorted({p for pattern in DATASET_FILES for p in root.glob(pattern) if p.is_file()})
+    files = sorted({p for pattern in patterns for p in root.glob(pattern) if p.is_file()})
     digest = hashlib.sha256()
     for path in files:
         digest.update(f"{path.relative_to(root).as_posix()}\0{file_sha256(path)}\n".encode())
     return digest.hexdigest()
+
+
+def demonstrations_hash(root: Path) -> str | None:
+    """The hash of the states, actions and tasks of the dataset at ``root``
+    (:data:`DEMONSTRATION_FILES`; ``None``: no dataset there)."""
+    return dataset_hash(root, DEMONSTRATION_FILES)
 
 
 def weights_hash(checkpoint: Path) -> str | None:

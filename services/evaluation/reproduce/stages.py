@@ -262,6 +262,53 @@ class Reproduction:
         self.ledger.put_training(name, wall, info)
         self.say(f"{name}: step {info['step']}, loss {info['loss']}")
 
+    # -- adopt --------------------------------------------------------------------------
+    def adopt(self, stage: str, source: Path) -> None:
+        """``--adopt``: the finished ``bivla train`` run in ``source`` recorded as the training
+        ``stage`` after :func:`.adoption.adopt`'s checks, the collections it is checked
+        against made first where ``OUT`` lacks them.
+
+        Raises:
+            AdoptionError: not a training of this plan, done already, or the run differs.
+        """
+        from services.evaluation.reproduce.adoption import AdoptionError, adopt
+
+        found = self.ledger.progress.by_name.get(stage)
+        if found is None or found.kind != "train" or found.model is None:
+            trains = [s.name for s in self.ledger.progress.stages if s.kind == "train"]
+            raise AdoptionError(f"{stage}: not a training of this plan (give --seeds and "
+                                f"--curve as for the run); its trainings: "
+                                f"{', '.join(trains)}")  # fmt: skip
+        model = found.model
+        if self.ledger.progress.record(found) is not None:
+            raise AdoptionError(f"{stage}: done already (record at {self.records.path(stage)})")
+        self.collect_missing(model)
+
+        def put(name: str, wall: float, info: dict[str, Any]) -> None:
+            folder = str(self.checkpoint(model).relative_to(self.out))
+            self.manifest.record(name, "done", self.train_params(model), wall_s=wall,
+                                 checkpoint=folder, **info)  # fmt: skip
+            self.ledger.put_training(name, wall, info)
+
+        collections = [self.out / "datasets" / d for d in model.datasets]
+        recipe = self.ledger.progress.recipe_of(model)
+        adopt(stage, source, model, self.settings, recipe, collections, self.checkpoint(model), put)
+        self.manifest.save()
+        self.say(f"{stage}: adopted {source} (record at {self.records.path(stage)})")
+
+    def collect_missing(self, model: ModelPlan) -> None:
+        """Collect ``model``'s datasets that have no record or whose data ``OUT`` lacks."""
+        progress, pending = self.ledger.progress, []
+        for plan in (p for p in self.datasets if p.name in model.datasets):
+            stage = self.ledger.stage(f"collect/{plan.name}")
+            record = progress.record(stage)
+            if record is None or not self.ledger.present(stage, progress.output_hash(record)):
+                pending.append(plan)
+        if pending:
+            with collection_services(self.out / "logs" / "services.log") as bus:
+                for plan in pending:
+                    self.collect(plan, bus)
+
     # -- eval ---------------------------------------------------------------------------
     def eval_name(self, model: ModelPlan, task: str, swap: bool) -> str:
         return eval_stage_name(model, task, swap)

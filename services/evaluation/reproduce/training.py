@@ -57,7 +57,12 @@ def recipe(model: ModelPlan, settings: Settings) -> dict[str, Any]:
     depth, learning rate, augmentation...) does not count as done
     (``{"policy": {...}, "training": {...}}``)."""
     template = policy_config(model, settings, 1 if model.variant == "bi-vla" else 0)
-    parts = {"policy": template, "training": train_config(settings)}
+    return configs_recipe(template, train_config(settings))
+
+
+def configs_recipe(policy: Any, training: Any) -> dict[str, Any]:
+    """The recipe of a model configuration and a training configuration (see :func:`recipe`)."""
+    parts = {"policy": policy, "training": training}
     return {
         name: {
             k: v

@@ -87,6 +87,7 @@ def test_reproduce_quick_runs_every_stage_and_reuses_them(tmp_path: Path) -> Non
     assert took_again < took
     check_records(out / "records")
     a_second_machine_with_only_the_records_runs_nothing(out, tmp_path)
+    a_run_trained_by_hand_is_adopted_as_its_training(out, tmp_path)
 
 
 def check_records(records: Path) -> None:
@@ -119,3 +120,22 @@ def a_second_machine_with_only_the_records_runs_nothing(out: Path, tmp_path: Pat
     assert page.returncode == 0, page.stderr[-4000:]
     again, report = (tmp_path / "again.md").read_text(), (tmp_path / "report.md").read_text()
     assert again == report and f"**{STAGES_DONE} of 23 stages done**" in report
+
+
+def a_run_trained_by_hand_is_adopted_as_its_training(out: Path, tmp_path: Path) -> None:
+    # as if `bivla train` had made this model outside the reproduction: its record gone
+    records, stage = tmp_path / "adopting" / "records", "train/bi-vla-minilm-two-target"
+    shutil.copytree(out / "records", records)
+    original = RecordStore(records).get(stage)
+    RecordStore(records).path(stage).unlink()
+    by_hand = tmp_path / "by-hand"
+    shutil.copytree(out / "checkpoints" / "bi-vla-minilm-two-target", by_hand)
+    flags = ("--records", str(records), "--results", str(tmp_path / "adopted.md"))
+    adopted, _ = reproduce(out, *flags, "--adopt", f"{stage}={by_hand}")
+    assert adopted.returncode == 0, adopted.stderr[-4000:]
+    record = RecordStore(records).get(stage)
+    assert original is not None and record is not None
+    assert (record.key, record.outputs) == (original.key, original.outputs)
+    assert f"adopted from {by_hand}" in record.command
+    again, _ = reproduce(out, *flags, "--adopt", f"{stage}={by_hand}")
+    assert again.returncode != 0 and "done already" in again.stderr
