@@ -41,15 +41,16 @@ def test_with_unshifted_images_the_cache_lookup_is_a_timed_part_of_the_step() ->
     torch.manual_seed(0)
     config = tiny_config(frozen_blocks=2)
     data = SyntheticDabi(8, config.chunk_size, config.image_size)
-    fetch = random_fetch(data, 2)
+    samples = [data[0], data[1]]  # the same two every step: the untimed first one stores them
     model, train = BiVLAModel(config), TrainConfig(batch_size=2, image_shift=0)
     cache = feature_cache(model, train)
     assert cache is not None
+    # 2 timed steps: the median of two is their mean, so the parts' medians add up
     report = profile_steps(
-        model, make_optimizer(model, train), fetch, compute_stats(fetch(0)),
-        fake_embeddings(data.tasks), train, 3, cache=cache,
+        model, make_optimizer(model, train), lambda step: samples, compute_stats(samples),
+        fake_embeddings(data.tasks), train, 2, cache=cache,
     )  # fmt: skip
     assert report["features"] > 0
     steps = ["data", "batch", "features", "forward", "loss", "backward", "optimizer"]
     assert sum(report[k] for k in steps) == pytest.approx(report["total"], rel=0.05)
-    assert cache.hits > 0  # the later steps met frames the first one stored
+    assert (cache.misses, cache.hits) == (2, 4)  # stored in the untimed step, then every one hit
