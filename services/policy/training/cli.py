@@ -17,6 +17,7 @@ from services.policy.training.config import (
     RECIPE_DECODER_LAYERS,
     RECIPE_FROZEN_BLOCKS,
     RECIPE_IMAGE_SHIFT,
+    RECIPE_PAINT_BALLS,
     RECIPE_STATE_DROPOUT,
     RECIPE_STEPS,
     decoder_layers,
@@ -67,9 +68,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="random-shift augmentation: translate every training image by up to "
                    "PX pixels in x and y (0: off, which lets the frozen trunk's feature cache "
                    "work; default %(default)s)")  # fmt: skip
-    p.add_argument("--paint-balls", type=float, default=0.0, metavar="P",
-                   help="paint a ball-like disc at a random place into each training image with "
-                   "probability P: balls the policy must learn not to act on (0: off)")  # fmt: skip
+    p.add_argument("--paint-balls", type=float, default=RECIPE_PAINT_BALLS, metavar="P",
+                   help="paint a ball-like disc (the scene's ball colour) at a random place into "
+                   "each training image with probability P: balls the policy must learn not to "
+                   "act on (0: off; default %(default)s)")  # fmt: skip
     p.add_argument("--ema", type=float, default=0.0, metavar="DECAY",
                    help="also keep an exponential moving average of the weights (e.g. 0.999) "
                    "and save it as the checkpoint OUT/ema (0: off)")  # fmt: skip

@@ -57,6 +57,13 @@ on the paper's budget (3 Up + 3 Down) on 2 seeds, they placed 198 of 200 on Two-
 other (docs/experiments/2026-12-17-training-augmentations.md). The price: the frozen trunk's
 feature cache is off (the images change every step)."""
 
+RECIPE_PAINT_BALLS = 0.5
+"""``bivla train``'s ``--paint-balls``: the probability of a ball-like disc painted into a
+training image. Per task on Two-Source (3 Up + 3 Down), 2 seeds, selection seeds 500-549, it
+placed 163 of 200 on Three-ball against 71 without, 185 against 190 on Two-Source, and
+200 against 198 on Two-Target (docs/experiments/2026-12-25-paint-balls.md). Three-ball's
+distractors are such balls, so a Three-ball figure of this recipe is a claim about it."""
+
 
 PRECISIONS = ("auto", "bf16", "f32")
 """Training's forward-pass precisions (:attr:`TrainConfig.precision`)."""
@@ -105,8 +112,7 @@ class TrainConfig:
             Two-Source for Two-Target).
         paint_balls: probability with which each training image gets a ball-like disc
             painted at a random place (:func:`~.augmentation.paint_balls`; 0: off): balls the
-            policy must not act on. Off by default: not measured yet
-            (docs/experiments/2026-12-25-three-ball-distractor.md).
+            policy must not act on. Default :data:`RECIPE_PAINT_BALLS`.
         ema_decay: keep an exponential moving average of the weights with this decay and save
             it as the checkpoint ``out/ema`` beside the trained weights (0: off; 0.999 spans
             about the last 1000 steps). See :mod:`services.policy.training.averaging`.
@@ -117,7 +123,7 @@ class TrainConfig:
         feature_cache_mb: memory bound, MiB, of the per-frame cache of the backbone's frozen
             lower trunk (model ``frozen_blocks`` > 0; see :mod:`.feature_cache`;
             0: off). Not used with ``image_shift`` or ``paint_balls`` (the images change every
-            step), so by default only with ``image_shift=0``.
+            step), so by default only with ``image_shift=0`` and ``paint_balls=0``.
         precision: the forward pass's autocast: ``auto`` (bfloat16 on CUDA and on a CPU that
             computes it natively, AMX or AVX-512 BF16; float32 on other CPUs), ``bf16`` or
             ``f32``. The loss and the optimizer are float32 always.
@@ -140,7 +146,7 @@ class TrainConfig:
     state_noise: float = 0.0
     state_dropout: float = RECIPE_STATE_DROPOUT
     image_shift: int = RECIPE_IMAGE_SHIFT
-    paint_balls: float = 0.0
+    paint_balls: float = RECIPE_PAINT_BALLS
     ema_decay: float = 0.0
     keep_every: int = 0
     feature_cache_mb: int = 4096

@@ -162,21 +162,26 @@ def test_a_new_recipe_default_retrains_every_model(fakes, tmp_path, monkeypatch)
     assert len(made["eval"]) == EVALUATED
 
 
-def test_an_option_added_later_is_no_new_recipe_while_off(fakes, tmp_path, monkeypatch) -> None:
+def test_an_option_added_later_is_left_out_of_the_key_while_off(
+    fakes, tmp_path, monkeypatch
+) -> None:
+    # `paint_balls` came after records had been made, at 0 then: off, it is not in the key,
+    # so those records count for a recipe with it off; on (the default) is another recipe
+    default = training.train_config
+
+    def unpainted(settings: Settings, seed: int = 0) -> object:
+        return dataclasses.replace(default(settings, seed), paint_balls=0.0)
+
+    monkeypatch.setattr(training, "train_config", unpainted)
     run(tmp_path)
     calls(fakes)
     trained = RecordStore(tmp_path / "records").get("train/bi-act-two-target")
-    assert trained is not None
-    # the key of a record made before `paint_balls` existed: the field is not there
-    assert "paint_balls" not in trained.key["recipe"]["training"]
-    old = training.train_config
-
-    def painting(settings: Settings, seed: int = 0) -> object:
-        return dataclasses.replace(old(settings, seed), paint_balls=0.5)
-
-    monkeypatch.setattr(training, "train_config", painting)
+    assert trained is not None and "paint_balls" not in trained.key["recipe"]["training"]
+    monkeypatch.setattr(training, "train_config", default)
     run(tmp_path)
-    assert len(calls(fakes)["train"]) == TRAINED  # turned on, it is a new recipe
+    assert len(calls(fakes)["train"]) == TRAINED
+    trained = RecordStore(tmp_path / "records").get("train/bi-act-two-target")
+    assert trained is not None and trained.key["recipe"]["training"]["paint_balls"] == 0.5
 
 
 def test_another_training_seed_trains_every_configuration_again_beside_the_first(

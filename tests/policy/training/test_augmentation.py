@@ -101,7 +101,7 @@ def test_painted_balls_are_reddish_discs_of_the_radius_range_at_the_rate() -> No
 
 def test_augment_applies_each_setting_and_nothing_when_all_are_off() -> None:
     batch = _grey(8)
-    off = TrainConfig(state_dropout=0.0, image_shift=0)
+    off = TrainConfig(state_dropout=0.0, image_shift=0, paint_balls=0.0)
     assert augment(batch, off) is batch
     torch.manual_seed(3)
     painted = augment(batch, TrainConfig(state_dropout=0.0, image_shift=0, paint_balls=1.0))

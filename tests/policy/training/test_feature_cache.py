@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -91,12 +92,12 @@ def test_samples_without_a_frame_are_computed_every_time() -> None:
 
 def test_the_cache_is_used_only_for_frozen_blocks_and_plain_images() -> None:
     frozen, full = BiVLAModel(tiny_config(frozen_blocks=3)), BiVLAModel(tiny_config())
-    plain = TrainConfig(image_shift=0)
+    plain = TrainConfig(image_shift=0, paint_balls=0.0)
     assert isinstance(feature_cache(frozen, plain), LowerFeatureCache)
     assert feature_cache(full, plain) is None
     assert feature_cache(frozen, TrainConfig()) is None  # the recipe shifts its images
     assert feature_cache(frozen, TrainConfig(image_shift=0, paint_balls=0.5)) is None
-    assert feature_cache(frozen, TrainConfig(image_shift=0, feature_cache_mb=0)) is None
+    assert feature_cache(frozen, replace(plain, feature_cache_mb=0)) is None
     with pytest.raises(PolicyConfigError, match="feature_cache_mb=-1"):
         TrainConfig(feature_cache_mb=-1)
 
@@ -112,7 +113,9 @@ def test_training_with_frozen_blocks_leaves_them_untouched_and_logs_the_hit_rate
     before = {
         k: v.clone() for k, v in BiVLAModel(config).backbone.net._blocks[:4].state_dict().items()
     }
-    run = TrainConfig(steps=6, batch_size=4, lr=1e-3, log_every=1, save_every=6, image_shift=0)
+    run = TrainConfig(
+        steps=6, batch_size=4, lr=1e-3, log_every=1, save_every=6, image_shift=0, paint_balls=0.0
+    )
     train(config, run, dataset, stats, fake_embeddings(dataset.tasks), tmp_path, progress=False)
     from services.policy.checkpoint import load_checkpoint
 

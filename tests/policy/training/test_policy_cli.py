@@ -14,6 +14,7 @@ from services.policy.training.config import (
     RECIPE_DECODER_LAYERS,
     RECIPE_FROZEN_BLOCKS,
     RECIPE_IMAGE_SHIFT,
+    RECIPE_PAINT_BALLS,
     RECIPE_STATE_DROPOUT,
     decoder_layers,
     frozen_blocks,
@@ -57,9 +58,9 @@ def test_train_shifts_and_drops_as_the_recipe_does_and_the_rest_is_off_unless_to
     assert train_config_from(build_parser().parse_args(base)).keep_every == 0
     told = build_parser().parse_args([*base, "--keep-every", "1000"])
     assert train_config_from(told).keep_every == 1000
-    assert default.paint_balls == 0.0
-    told = build_parser().parse_args([*base, "--paint-balls", "0.5"])
-    assert train_config_from(told).paint_balls == 0.5
+    assert default.paint_balls == RECIPE_PAINT_BALLS == 0.5  # what was measured
+    told = build_parser().parse_args([*base, "--paint-balls", "0"])
+    assert train_config_from(told).paint_balls == 0.0
 
 
 def test_a_new_model_freezes_the_recipes_blocks_unless_told(tmp_path: Path) -> None:

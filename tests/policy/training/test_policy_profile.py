@@ -37,12 +37,12 @@ def test_every_part_of_a_step_is_timed_and_they_add_up(variant: str) -> None:
 
 
 def test_with_unshifted_images_the_cache_lookup_is_a_timed_part_of_the_step() -> None:
-    # the recipe's image shift turns the cache off, so this is the path of `--image-shift 0`
+    # the recipe's augmentations turn the cache off: the path of `--image-shift 0 --paint-balls 0`
     torch.manual_seed(0)
     config = tiny_config(frozen_blocks=2)
     data = SyntheticDabi(8, config.chunk_size, config.image_size)
     samples = [data[0], data[1]]  # the same two every step: the untimed first one stores them
-    model, train = BiVLAModel(config), TrainConfig(batch_size=2, image_shift=0)
+    model, train = BiVLAModel(config), TrainConfig(batch_size=2, image_shift=0, paint_balls=0.0)
     cache = feature_cache(model, train)
     assert cache is not None
     # 2 timed steps: the median of two is their mean, so the parts' medians add up

@@ -46,6 +46,7 @@ def test_a_few_steps_overfit_a_tiny_dataset(tmp_path: Path) -> None:
         lr=1e-3,
         image_shift=0,
         state_dropout=0.0,
+        paint_balls=0.0,
     )  # the recipe's augmentations fight overfitting
     first, last = result.history[0]["loss"], result.history[-1]["loss"]
     assert last < first / 10, (first, last)
@@ -204,7 +205,7 @@ def test_each_augmentation_changes_what_the_model_is_fed_and_is_saved(
     tmp_path: Path, field: str, value: float
 ) -> None:
     dataset = SyntheticDabi(size=4, image_size=(32, 18))
-    off = {"state_noise": 0.0, "state_dropout": 0.0, "image_shift": 0}  # the recipe has two on
+    off = {"state_noise": 0.0, "state_dropout": 0.0, "image_shift": 0, "paint_balls": 0.0}
     clean = _fit(tiny_config(), dataset, tmp_path / "clean", steps=1, batch_size=2, **off)
     augmented = _fit(tiny_config(), dataset, tmp_path / field, steps=1, batch_size=2,
                      **{**off, field: value})  # fmt: skip
