@@ -59,10 +59,11 @@ feature cache is off (the images change every step)."""
 
 RECIPE_PAINT_BALLS = 0.5
 """``bivla train``'s ``--paint-balls``: the probability of a ball-like disc painted into a
-training image. Per task on Two-Source (3 Up + 3 Down), 2 seeds, selection seeds 500-549, it
-placed 163 of 200 on Three-ball against 71 without, 185 against 190 on Two-Source, and
-200 against 198 on Two-Target (docs/experiments/2026-12-25-paint-balls.md). Three-ball's
-distractors are such balls, so a Three-ball figure of this recipe is a claim about it."""
+training image. Trained per task (3 Up + 3 Down) on 2 seeds and evaluated on the selection
+seeds 500-549, the Two-Source models placed 163 of 200 on Three-ball against 71 without it and
+185 against 190 on Two-Source; the Two-Target models 200 against 198
+(docs/experiments/2026-12-25-paint-balls.md). Three-ball's distractors are such balls, so a
+Three-ball figure of this recipe is a claim about it."""
 
 
 PRECISIONS = ("auto", "bf16", "f32")
