@@ -36,6 +36,10 @@ from services.evaluation.reproduce.training import configs_recipe, train_command
 
 COPIED: Final = ("config.json", "model.safetensors", "stats.json", "train_log.jsonl", "loss.png")
 """What of a checkpoint folder is copied (not its optimizer state: an adopted run is done)."""
+MAX_CONFIG_BYTES: Final = 1 << 20
+"""Largest ``config.json`` read (ours are a few KiB)."""
+MAX_LOG_BYTES: Final = 64 << 20
+"""Largest ``train_log.jsonl`` read (a row per 10 steps: 8000 steps are about 0.1 MiB)."""
 PAUSE_FACTOR: Final = 10.0
 """A gap between two train-log rows longer than this many times their median is a pause."""
 
@@ -66,13 +70,41 @@ def checkpoint_meta(folder: Path) -> dict[str, Any]:
     Raises:
         AdoptionError: no readable config or no weights.
     """
+    path = folder / "config.json"
     try:
-        meta = json.loads((folder / "config.json").read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+        if path.stat().st_size > MAX_CONFIG_BYTES:
+            raise AdoptionError(f"{path}: over {MAX_CONFIG_BYTES} bytes, not a checkpoint's")
+        meta = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise AdoptionError(f"{folder}: not a checkpoint ({exc})") from None
     if not isinstance(meta, dict) or not (folder / "model.safetensors").is_file():
         raise AdoptionError(f"{folder}: not a checkpoint (no model.safetensors)")
+    for part in ("model", "training", "dataset"):
+        if not isinstance(meta.get(part), dict):
+            raise AdoptionError(f"{path}: no {part!r} section: not a `bivla train` checkpoint")
     return meta
+
+
+def log_rows(path: Path) -> list[dict[str, Any]]:
+    """The rows of a ``train_log.jsonl`` (``[]``: none there).
+
+    Raises:
+        AdoptionError: too large, or a line that is not a JSON object.
+    """
+    if not path.is_file():
+        return []
+    if path.stat().st_size > MAX_LOG_BYTES:
+        raise AdoptionError(f"{path}: over {MAX_LOG_BYTES} bytes")
+    rows = []
+    for number, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+        try:
+            row = json.loads(line) if line.strip() else {}
+        except json.JSONDecodeError:
+            raise AdoptionError(f"{path}, line {number}: not JSON") from None
+        if not isinstance(row, dict):
+            raise AdoptionError(f"{path}, line {number}: not a JSON object")
+        rows.append(row)
+    return [row for row in rows if row]
 
 
 def checkpoint_recipe(meta: dict[str, Any]) -> dict[str, Any]:
@@ -99,7 +131,7 @@ def differences(
 ) -> list[str]:
     """What makes the checkpoint ``meta`` another training than ``model``'s stage (empty: none),
     each as ``field: checkpoint VALUE, stage VALUE``."""
-    training, config = meta.get("training", {}), meta.get("model", {})
+    training, config = meta["training"], meta["model"]
     wanted = {"model.variant": (config.get("variant"), model.variant),
               "model.encoder": (config.get("encoder"), model.encoder),
               "training.steps": (training.get("steps"), settings.steps),
@@ -123,7 +155,7 @@ def check_demonstrations(meta: dict[str, Any], collections: Sequence[Path]) -> l
     Raises:
         AdoptionError: a root is gone, or the demonstrations differ.
     """
-    roots = [Path(r) for r in meta.get("dataset", {}).get("roots", [])]
+    roots = [Path(str(r)) for r in meta["dataset"].get("roots", [])]
     if len(roots) != len(collections):
         raise AdoptionError(f"the checkpoint read {len(roots)} datasets, the stage "
                             f"{len(collections)}")  # fmt: skip
@@ -140,12 +172,12 @@ def check_demonstrations(meta: dict[str, Any], collections: Sequence[Path]) -> l
 
 def trained_wall_s(log: Path) -> float:
     """The training's own time from its ``train_log.jsonl`` (rows with a ``time`` in s): the
-    gaps between rows, less any over :data:`PAUSE_FACTOR` times their median (a pause)."""
-    times = []
-    for line in log.read_text().splitlines() if log.is_file() else []:
-        row = json.loads(line) if line.strip() else {}
-        if isinstance(row.get("time"), int | float):
-            times.append(float(row["time"]))
+    gaps between rows, less any over :data:`PAUSE_FACTOR` times their median (a pause).
+
+    Raises:
+        AdoptionError: see :func:`log_rows`.
+    """
+    times = [float(r["time"]) for r in log_rows(log) if isinstance(r.get("time"), int | float)]
     gaps = [b - a for a, b in itertools.pairwise(times) if b >= a]
     if not gaps:
         return 0.0
@@ -175,8 +207,8 @@ def adopted_info(
 ) -> dict[str, Any]:  # fmt: skip
     """What a training stage's record keeps (as :func:`.training.train_model` returns it), for
     a run trained by ``bivla train`` into ``source``."""
-    rows = [json.loads(x) for x in (source / "train_log.jsonl").read_text().splitlines() if x]
-    dataset = meta.get("dataset", {})
+    rows = log_rows(source / "train_log.jsonl")
+    dataset = meta["dataset"]
     command = train_command(model, roots, settings, source)
     return {"step": meta.get("step"), "loss": rows[-1].get("loss") if rows else None,
             "samples": dataset.get("samples"), "episodes": dataset.get("episodes"),

@@ -10,8 +10,10 @@ from pathlib import Path
 import pytest
 
 from services.evaluation.reproduce.adoption import (
+    MAX_CONFIG_BYTES,
     AdoptionError,
     check_demonstrations,
+    checkpoint_meta,
     copy_weights,
     differences,
     parse_adoption,
@@ -112,3 +114,25 @@ def test_weights_are_copied_once_and_others_never_overwritten(tmp_path: Path) ->
     (source / "model.safetensors").write_bytes(b"other weights")
     with pytest.raises(AdoptionError, match="holds other weights"):
         copy_weights(source, target)
+
+
+def test_what_is_not_a_finished_checkpoint_is_refused_with_its_reason(tmp_path: Path) -> None:
+    (tmp_path / "model.safetensors").write_bytes(b"weights")
+    config = tmp_path / "config.json"
+    for text, reason in [("{", "not a checkpoint"), ('{"model": {}}', "no 'training' section"),
+                         (" " * (MAX_CONFIG_BYTES + 1), "over")]:  # fmt: skip
+        config.write_text(text)
+        with pytest.raises(AdoptionError, match=reason):
+            checkpoint_meta(tmp_path)
+    config.write_text(json.dumps(trained_meta()))
+    assert checkpoint_meta(tmp_path)["step"] == SETTINGS.steps
+    (tmp_path / "model.safetensors").unlink()
+    with pytest.raises(AdoptionError, match=r"no model\.safetensors"):
+        checkpoint_meta(tmp_path)
+
+
+def test_a_corrupt_train_log_names_its_line(tmp_path: Path) -> None:
+    log = tmp_path / "train_log.jsonl"
+    log.write_text('{"step": 10, "time": 1.0}\n{"step": 20, "ti\n')
+    with pytest.raises(AdoptionError, match="line 2: not JSON"):
+        trained_wall_s(log)
