@@ -16,9 +16,10 @@ def encode_video(
 ) -> None:
     """Write ``frames`` ``(F, H, W, 3)`` uint8 RGB to an MP4 at ``fps`` (pts = frame index).
 
-    One encoder thread: x264's frame threads made the same frames encode to different bytes
-    now and then (1 in 6 here), so the same demonstrations got another data hash; at these
-    image sizes one thread was also faster.
+    One encoder thread: with x264's own threads the same frames now and then encoded to other
+    bytes (4 and 6 re-encodes of one 721-frame video each gave two different outputs), so the
+    same demonstrations got another data hash; at these image sizes one thread was also
+    faster.
 
     Raises:
         EpisodeError: no frames, or a width/height that is odd (yuv420p needs even sizes).
