@@ -157,7 +157,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     spec = Path(args[0])
     model, roots, settings, out, resume = parse_spec(read_json(spec))
-    info = train_model(model, roots, settings, out, resume)
+    try:
+        info = train_model(model, roots, settings, out, resume)
+    except KeyboardInterrupt:  # the loop saved the step it reached: a rerun resumes there
+        logging.getLogger(__name__).info("interrupted: %s resumes from its last save", out)
+        return 130
     answer = spec.with_name(spec.name.removesuffix(".job.json") + ".result.json")
     temporary = answer.with_name(answer.name + ".tmp")
     temporary.write_text(json.dumps(info, indent=1))

@@ -154,6 +154,21 @@ def test_the_child_wants_exactly_one_spec_file(capsys) -> None:
     assert usage in capsys.readouterr().err
 
 
+def test_an_interrupted_child_exits_130_without_a_result(tmp_path: Path, monkeypatch) -> None:
+    from services.evaluation.reproduce import training
+
+    def interrupted(*args) -> dict:
+        raise KeyboardInterrupt  # as the training loop raises it after saving its step
+
+    monkeypatch.setattr(training, "train_model", interrupted)
+    settings = quick_settings()
+    spec = tmp_path / "train-x.job.json"
+    model = models(settings, siglip=False)[0]
+    spec.write_text(json.dumps(job_spec(model, [tmp_path], settings, tmp_path / "o", False)))
+    assert main([str(spec)]) == 130
+    assert not (tmp_path / "train-x.result.json").exists()
+
+
 def test_jobs_is_a_setting_of_the_command_line() -> None:
     assert settings_from(reproduce_args(["--jobs", "2"])).jobs == 2
     with pytest.raises(ConfigError, match=re.escape("jobs=0: must be at least 1")):
