@@ -158,6 +158,7 @@ def settings_from(args: argparse.Namespace) -> Settings:
 def run(args: argparse.Namespace) -> int:
     gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
     from services.evaluation.eval_cli import interruptible
+    from services.evaluation.reproduce.manifest import holding
     from services.evaluation.reproduce.stages import Options, Reproduction
 
     interruptible()
@@ -183,11 +184,12 @@ def run(args: argparse.Namespace) -> int:
                       command=_command(args), records=records,
                       only=tuple(args.only))  # fmt: skip
     reproduction = Reproduction(options, say)
-    if args.status:
+    if args.status:  # reads only: allowed beside a running reproduction
         return _status(reproduction.ledger.progress, records, args.json)
-    if args.adopt:
-        return _adopt(reproduction.adopt, args.adopt)
-    reproduction.run()
+    with holding(out):
+        if args.adopt:
+            return _adopt(reproduction.adopt, args.adopt)
+        reproduction.run()
     print(results)
     return 0
 
