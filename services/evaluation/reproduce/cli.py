@@ -157,8 +157,8 @@ def settings_from(args: argparse.Namespace) -> Settings:
 
 def run(args: argparse.Namespace) -> int:
     gl.configure()  # before anything imports mujoco, which reads MUJOCO_GL then
+    from bivla.folder_lock import holding
     from services.evaluation.eval_cli import interruptible
-    from services.evaluation.reproduce.manifest import holding
     from services.evaluation.reproduce.stages import Options, Reproduction
 
     interruptible()
@@ -186,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
     reproduction = Reproduction(options, say)
     if args.status:  # reads only: allowed beside a running reproduction
         return _status(reproduction.ledger.progress, records, args.json)
-    with holding(out):
+    with holding(out, "bivla reproduce"):
         if args.adopt:
             return _adopt(reproduction.adopt, args.adopt)
         reproduction.run()

@@ -11,59 +11,17 @@ reused only when its ``params`` equal the present ones; ``params`` of later stag
 from __future__ import annotations
 
 import datetime
-import fcntl
 import json
-import os
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Final
 
 from bivla.errors import BivlaError
 
 SCHEMA: Final = "bivla-reproduce/1"
-LOCK_NAME: Final = ".reproduce.lock"
-"""File in the output folder that the running ``bivla reproduce`` holds (its pid inside)."""
 
 
 class ManifestError(BivlaError):
     """The manifest cannot be read or is of another kind."""
-
-
-class FolderBusyError(ManifestError):
-    """Another ``bivla reproduce`` holds the output folder."""
-
-
-@contextmanager
-def holding(out: Path) -> Iterator[None]:
-    """Hold the output folder ``out`` for this process while the block runs.
-
-    Two runs on one folder would each save the manifest over the other's, and train the same
-    checkpoint twice. The lock is the kernel's (``flock``), so it ends with the process
-    however that ends: no stale lock to clear by hand.
-
-    Raises:
-        FolderBusyError: another process holds ``out``; the message gives its pid.
-    """
-    out.mkdir(parents=True, exist_ok=True)
-    with (out / LOCK_NAME).open("a+") as handle:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.seek(0)
-            holder = handle.read().strip() or "unknown"
-            raise FolderBusyError(
-                f"another `bivla reproduce` (pid {holder}) is running on {out}: wait for it, "
-                "stop it (a rerun resumes where it stopped), or give this one another --out"
-            ) from None
-        handle.seek(0)
-        handle.truncate()
-        handle.write(f"{os.getpid()}\n")
-        handle.flush()
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def normalise(value: Any) -> Any:

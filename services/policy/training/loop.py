@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from bivla.folder_lock import holding
 from services.policy.checkpoint import (
     Checkpoint,
     load_checkpoint,
@@ -262,11 +263,22 @@ def train(
     Returns:
         the last step and the logged loss history (also in ``out/train_log.jsonl``).
     """
-    torch.set_num_threads(max(1, min(train_config.threads, os.cpu_count() or 1)))
-    device = pick_device(train_config.device)
     out = Path(out)
     if resume and init_from is not None:
         raise PolicyConfigError("resume and init_from exclude each other: resume continues out")
+    with holding(out, "bivla train"):  # two runs into one folder would save over each other
+        return _train_held(config, train_config, dataset, stats, embeddings, out, resume,
+                           dataset_info, progress, init_from)  # fmt: skip
+
+
+def _train_held(
+    config: PolicyConfig, train_config: TrainConfig, dataset: SampleDataset, stats: NormStats,
+    embeddings: Mapping[str, np.ndarray] | None, out: Path, resume: bool,
+    dataset_info: dict[str, Any] | None, progress: bool, init_from: Checkpoint | None,
+) -> TrainResult:  # fmt: skip
+    """:func:`train`, with ``out`` held by this process."""
+    torch.set_num_threads(max(1, min(train_config.threads, os.cpu_count() or 1)))
+    device = pick_device(train_config.device)
     out.mkdir(parents=True, exist_ok=True)
     if not resume and (out / "config.json").exists():
         raise PolicyConfigError(f"{out} already holds a checkpoint: pass resume or another out")

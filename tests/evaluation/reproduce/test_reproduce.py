@@ -8,7 +8,6 @@ test_reproduce_quick.py).
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import subprocess
 import sys
@@ -20,13 +19,7 @@ from reproduce_fakes import Fakes, install
 from bivla.cli.main import main
 from bivla.errors import ConfigError
 from services.evaluation.reproduce.cli import register, settings_from
-from services.evaluation.reproduce.manifest import (
-    LOCK_NAME,
-    FolderBusyError,
-    Manifest,
-    ManifestError,
-    holding,
-)
+from services.evaluation.reproduce.manifest import Manifest, ManifestError
 from services.evaluation.reproduce.plan import Settings, datasets, models, quick_settings
 from services.evaluation.reproduce.progress import plan_stages
 from services.evaluation.reproduce.stages import Options, Reproduction, weights_missing
@@ -189,22 +182,11 @@ def test_manifest_reuses_only_finished_stages_with_the_same_params(tmp_path: Pat
         Manifest(tmp_path / "bad.json")
 
 
-def test_one_process_at_a_time_holds_an_output_folder(tmp_path: Path) -> None:
-    with holding(tmp_path / "out"):
-        with pytest.raises(FolderBusyError, match=rf"pid {os.getpid()}\) is running on"):
-            with holding(tmp_path / "out"):
-                pass
-        with holding(tmp_path / "other"):  # another folder is free
-            pass
-    with holding(tmp_path / "out"):  # released when the block ends
-        pass
-
-
 HOLDER = """
 import sys
 from pathlib import Path
-from services.evaluation.reproduce.manifest import holding
-with holding(Path(sys.argv[1])):
+from bivla.folder_lock import holding
+with holding(Path(sys.argv[1]), "bivla reproduce"):
     print("held", flush=True)
     sys.stdin.read()
 """
@@ -218,8 +200,8 @@ def test_a_second_reproduce_on_a_busy_folder_stops_before_any_work(tmp_path, cap
         assert holder.stdout is not None and holder.stdout.readline() == "held\n"
         flags = ["reproduce", "--quick", "--out", str(out), "--records", str(tmp_path / "rec")]
         assert main(flags) == 2
-        assert f"(pid {holder.pid}) is running on {out}" in capsys.readouterr().err
-        assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]  # nothing written
+        assert f"`bivla reproduce` (pid {holder.pid}) is writing {out}" in capsys.readouterr().err
+        assert not out.exists()  # nothing written
         assert main([*flags, "--status"]) == 0  # reading is allowed beside it
     finally:
         holder.communicate("", timeout=10)

@@ -13,6 +13,7 @@ import pytest
 import torch
 from policy_helpers import fake_embeddings, tiny_config
 
+from bivla.folder_lock import FolderBusyError, holding
 from services.policy.checkpoint import load_checkpoint
 from services.policy.configuration import PolicyConfig
 from services.policy.data.samples import StepSampler
@@ -309,3 +310,13 @@ def test_precision_auto_is_bf16_where_native_and_a_bf16_run_trains(
     result = _fit(tiny_config(), dataset, tmp_path, steps=20, lr=1e-3, precision="bf16")
     losses = [row["loss"] for row in result.history]
     assert all(np.isfinite(losses)) and losses[-1] < losses[0]
+
+
+def test_a_training_into_a_folder_another_run_holds_stops_before_writing(tmp_path) -> None:
+    out = tmp_path / "run"
+    with holding(out, "bivla train"):  # as another `bivla train --out run` would
+        with pytest.raises(FolderBusyError, match=rf"`bivla train` \(pid {os.getpid()}\)"):
+            _fit(tiny_config(), SyntheticDabi(size=2, image_size=(32, 18)), out, steps=1)
+    assert not out.exists()
+    _fit(tiny_config(), SyntheticDabi(size=2, image_size=(32, 18)), out, steps=1)  # released
+    assert (out / "config.json").exists()
