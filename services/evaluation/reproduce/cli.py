@@ -175,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
         print(line, file=sys.stderr, flush=True)
 
     if args.report:
-        from services.evaluation.reproduce.record_page import write_page
+        from services.evaluation.reproduce.page.results import write_page
         from services.evaluation.reproduce.records import RecordStore
 
         print(write_page(results, RecordStore(records), settings))

@@ -10,7 +10,7 @@
 3. **eval**: every (model, task) pair with ``bivla eval``'s machinery into
    ``OUT/eval/<model>/<task>[-swap]`` (report, table, videos, joint plots).
 4. **results**: ``docs/results.md`` (or ``--results``), from the stage records alone
-   (:mod:`services.evaluation.reproduce.record_page`).
+   (:mod:`services.evaluation.reproduce.page.results`).
 
 Every finished stage writes its record (:mod:`services.evaluation.reproduce.records`, default
 ``results/reproduce/``); a rerun skips every stage whose record matches its inputs, here or on
@@ -32,11 +32,11 @@ from typing import Any
 from bivla.errors import BivlaError
 from services.evaluation.reproduce.ledger import Ledger, checkpoint_folder
 from services.evaluation.reproduce.manifest import Manifest
+from services.evaluation.reproduce.page.results import write_page
 from services.evaluation.reproduce.plan import EVAL_SEED, DatasetPlan, ModelPlan, Settings
 from services.evaluation.reproduce.plan import datasets as dataset_plans
 from services.evaluation.reproduce.plan import models as model_plans
 from services.evaluation.reproduce.progress import collect_key, eval_stage_name, evaluations
-from services.evaluation.reproduce.record_page import write_page
 from services.evaluation.reproduce.records import RecordStore
 from services.evaluation.reproduce.training_jobs import InProcessJob, ProcessJob, TrainingJobError
 

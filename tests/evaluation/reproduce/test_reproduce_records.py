@@ -20,8 +20,8 @@ from test_reproduce import reproduce_args
 from bivla.errors import ConfigError
 from services.evaluation.reproduce import training
 from services.evaluation.reproduce.cli import run as cli_run
+from services.evaluation.reproduce.page.results import render_page
 from services.evaluation.reproduce.plan import Settings, quick_settings
-from services.evaluation.reproduce.record_page import render_page
 from services.evaluation.reproduce.records import MAX_RECORD_BYTES, RecordError, RecordStore
 from services.evaluation.reproduce.stages import Options, Reproduction
 from services.evaluation.reproduce.status import stage_statuses, status_json

@@ -11,7 +11,7 @@ import pytest
 from test_reproduce import reproduce_args
 
 from services.evaluation.reproduce.cli import settings_from
-from services.evaluation.reproduce.record_page import write_page
+from services.evaluation.reproduce.page.results import write_page
 from services.evaluation.reproduce.records import RecordStore
 
 ROOT = Path(__file__).resolve().parents[3]

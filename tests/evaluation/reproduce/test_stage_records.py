@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from services.evaluation.reproduce.page_parts import portable_command
+from services.evaluation.reproduce.page.parts import portable_command
 from services.evaluation.reproduce.provenance import (
     TRAIN_LOG_ROWS,
     code_commit,

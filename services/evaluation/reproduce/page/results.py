@@ -23,8 +23,8 @@ from services.evaluation.paper import (
     paper_phases,
 )
 from services.evaluation.report import TableBlock, ci_cell, paper_table
-from services.evaluation.reproduce.curve_page import curve_section
-from services.evaluation.reproduce.page_parts import (
+from services.evaluation.reproduce.page.curve import curve_section
+from services.evaluation.reproduce.page.parts import (
     commands_section,
     cost_section,
     plan_section,

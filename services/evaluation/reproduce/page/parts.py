@@ -1,5 +1,5 @@
-"""Sections of the results page from the records (:mod:`services.evaluation.reproduce.record_page`):
-the plan, what each row is, the instruction swap and the cost table."""
+"""Sections of the results page from the records (:mod:`.results`): the plan, what each row is,
+the instruction swap and the cost table."""
 
 from __future__ import annotations
 
