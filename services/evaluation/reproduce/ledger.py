@@ -107,14 +107,21 @@ class Ledger:
         key = self.progress.key(stage)
         if key is None:
             raise RecordError(f"{name}: an input stage has no record")
-        if not self._provenance:
-            self._provenance = {"code_commit": code_commit(),
-                                "machine": machine(self.settings.threads)}  # fmt: skip
+        self.pin_provenance()
         # as JSON reads it back (the recipe's tuples as lists), so the cached record matches
         record = StageRecord(name, normalise(key), outputs, results, command, self.run_command,
                              wall_s=round(wall_s, 1),
                              finished_at=_now(), **self._provenance)  # fmt: skip
         return self.records.put(record)
+
+    def pin_provenance(self) -> None:
+        """Take the code commit and the machine now, for every record this run writes: the
+        code that ran is the checkout as the run began, not as a stage ended (a commit made
+        meanwhile does not change what a running process has loaded). Called as a run starts;
+        later calls keep the first."""
+        if not self._provenance:
+            self._provenance = {"code_commit": code_commit(),
+                                "machine": machine(self.settings.threads)}  # fmt: skip
 
     def put_collection(self, name: str, wall_s: float, command: str, summary: dict) -> None:
         folder = self.folder(self.stage(name))

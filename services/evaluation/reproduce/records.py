@@ -14,7 +14,8 @@ One small JSON file per finished stage (``collect/<dataset>``, ``train/<model>``
   ``bivla-eval/1`` report).
 * ``command`` (the stage's equivalent ``bivla collect|train|eval`` command), ``run_command``
   (the ``bivla reproduce`` command line that ran it), ``code_commit`` (``git rev-parse
-  HEAD``, ``+dirty`` with uncommitted changes, ``unknown`` outside a checkout), ``wall_s``
+  HEAD`` as the run began, ``+dirty`` with uncommitted changes, ``unknown`` outside a
+  checkout; of ``--adopt``, the adopting run's), ``wall_s``
   (s), ``machine`` (cpu count, torch device, threads, package versions), ``finished_at``
   (local ISO 8601).
 

@@ -134,6 +134,7 @@ class Reproduction:
             ReproduceError: a stage failed (the manifest records which and why).
         """
         begin = time.perf_counter()
+        self.ledger.pin_provenance()
         self.collect_all()
         self.train_and_evaluate()
         self.manifest.data["last_run_wall_s"] = round(time.perf_counter() - begin, 1)

@@ -17,7 +17,9 @@ import pytest
 from reproduce_fakes import Fakes, install
 from test_reproduce import reproduce_args
 
+import services.recorder.collection.collector as collection_module
 from bivla.errors import ConfigError
+from services.evaluation.reproduce import ledger as ledger_module
 from services.evaluation.reproduce import training
 from services.evaluation.reproduce.cli import run as cli_run
 from services.evaluation.reproduce.page.results import render_page
@@ -366,3 +368,18 @@ def test_the_curve_is_a_table_per_point_and_seed_and_a_chart_of_the_medians(
         "bi-vla-minilm-two-target-2-demos"
         not in page.split("## Two-Source")[0].split("## Two-Target")[1]
     )  # not a row of the paper's Two-Target table
+
+
+def test_records_name_the_commit_the_run_began_with(fakes: Fakes, tmp_path, monkeypatch) -> None:
+    checkout = {"head": "a" * 40}
+    monkeypatch.setattr(ledger_module, "code_commit", lambda: checkout["head"])
+    collect = fakes.collect
+
+    def collect_then_commit(*args, **kwargs):
+        checkout["head"] = "b" * 40  # a commit while the run goes on: its process runs the old code
+        return collect(*args, **kwargs)
+
+    monkeypatch.setattr(collection_module, "run_collection", collect_then_commit)
+    run(tmp_path)
+    commits = {record.code_commit for record in RecordStore(tmp_path / "records").all().values()}
+    assert commits == {"a" * 40}
