@@ -44,7 +44,7 @@ def holding(folder: Path, command: str) -> Iterator[None]:
             holder = handle.read().strip() or "unknown"
             raise FolderBusyError(
                 f"another `{command}` (pid {holder}) is writing {folder}: wait for it, stop it "
-                "(a rerun resumes where it stopped), or give this one another folder"
+                "(Ctrl-C keeps what it has done), or give this one another folder"
             ) from None
         handle.seek(0)
         handle.truncate()
