@@ -4,8 +4,10 @@ No pickle anywhere: tensors go to safetensors, everything else to JSON. Files ar
 temporary name and renamed, so a crash mid-save leaves the previous checkpoint readable.
 
 Layout of ``config.json``: ``{"format", "model": PolicyConfig, "dataset": {...},
-"training": {...}, "step"}``. ``training_state.safetensors`` holds the optimizer tensors and
-the torch RNG state; ``training_state.json`` the optimizer's param groups and the step.
+"training": {...}, "code": [...], "step"}`` (``code``: the commits that trained the weights,
+:mod:`services.policy.training.code_history`). ``training_state.safetensors`` holds the
+optimizer tensors and the torch RNG state; ``training_state.json`` the optimizer's param groups
+and the step.
 """
 
 from __future__ import annotations

@@ -12,10 +12,10 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from bivla.code_version import code_commit
 from services.evaluation.reproduce.plan import DatasetPlan, ModelPlan, Settings
 from services.evaluation.reproduce.progress import DATA_SHA256, WEIGHTS_SHA256, Progress, Stage
 from services.evaluation.reproduce.provenance import (
-    code_commit,
     dataset_hash,
     machine,
     portable_report,
@@ -30,6 +30,7 @@ from services.evaluation.reproduce.records import (
 )
 from services.evaluation.reproduce.status import minutes
 from services.evaluation.reproduce.training import recipe
+from services.policy.training.code_history import recorded_history
 
 
 def checkpoint_folder(out: Path, model: ModelPlan) -> Path:
@@ -131,6 +132,9 @@ class Ledger:
         folder = self.folder(self.stage(name))
         results = {k: info.get(k) for k in ("step", "loss", "samples", "episodes", "tasks")}
         results["train_log"] = train_log(folder)
+        # the commits the checkpoint says trained it: for an adopted or resumed run, not only
+        # the commit this process (the record's code_commit) began with
+        results["trained_by"] = recorded_history(folder)
         results[DATA_SHA256] = self._data_read(self.stage(name))
         outputs = {WEIGHTS_SHA256: weights_hash(folder)}
         self.put(name, wall_s, str(info.get("command", "")), outputs, results)

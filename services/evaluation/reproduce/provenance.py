@@ -1,5 +1,6 @@
 """What a stage record says about where its results came from: content hashes of datasets and
-weights, the code commit, the machine, and the bounded JSON of a training log or a report.
+weights, the machine, and the bounded JSON of a training log or a report (the code commit is
+:mod:`bivla.code_version`'s).
 
 Hashes are sha256 in hex. A dataset's hash covers the files training reads (``meta/info.json``,
 ``meta/stats.json``, ``meta/tasks.parquet``, ``data/**/*.parquet``, ``videos/**/*.mp4``), each
@@ -16,7 +17,6 @@ import hashlib
 import json
 import os
 import platform
-import subprocess
 from importlib import metadata
 from pathlib import Path
 from typing import Any, Final
@@ -33,7 +33,6 @@ DEMONSTRATION_FILES: Final = ("meta/tasks.parquet", "data/**/*.parquet")
 WEIGHTS_FILE: Final = "model.safetensors"
 TRAIN_LOG_ROWS: Final = 60
 """Most rows of a training log kept in a record (evenly spaced, the last always kept)."""
-GIT_TIMEOUT_S: Final = 10.0
 PACKAGES: Final = ("torch", "mujoco", "numpy", "av", "pyarrow", "openvino")
 """Installed packages whose versions a record keeps: the physics, the video encoder and the
 numerics, whose versions float within pyproject.toml's ranges from one install to the next
@@ -71,26 +70,6 @@ def weights_hash(checkpoint: Path) -> str | None:
     """sha256 of a checkpoint folder's weights (``None``: no weights there)."""
     weights = checkpoint / WEIGHTS_FILE
     return file_sha256(weights) if weights.is_file() else None
-
-
-def code_commit(where: Path | None = None) -> str:
-    """``git rev-parse HEAD`` of the checkout holding ``where`` (default: this package), with
-    ``+dirty`` when tracked files have uncommitted changes; ``unknown`` outside a checkout."""
-    folder = where or Path(__file__).resolve().parent
-    try:
-        head = _git(folder, "rev-parse", "HEAD")
-        dirty = _git(folder, "status", "--porcelain", "--untracked-files=no")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return head + ("+dirty" if dirty else "")
-
-
-def _git(folder: Path, *args: str) -> str:
-    result = subprocess.run(
-        ["git", "-C", str(folder), *args],
-        capture_output=True, text=True, timeout=GIT_TIMEOUT_S, check=True,
-    )  # fmt: skip
-    return result.stdout.strip()
 
 
 def machine(threads: int) -> dict[str, Any]:

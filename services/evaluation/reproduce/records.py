@@ -10,14 +10,15 @@ One small JSON file per finished stage (``collect/<dataset>``, ``train/<model>``
 * ``outputs``: hashes of what it made (``data_sha256`` of a dataset, ``weights_sha256`` of a
   checkpoint's ``model.safetensors``); the files themselves stay in the output folder.
 * ``results``: its JSON results (a collection's summary; a training's last step, loss,
-  ``train_log`` and the ``data_sha256`` of each dataset it read; an evaluation's
+  ``train_log``, the ``data_sha256`` of each dataset it read and ``trained_by``, the commits
+  its checkpoint names (:mod:`services.policy.training.code_history`); an evaluation's
   ``bivla-eval/1`` report).
 * ``command`` (the stage's equivalent ``bivla collect|train|eval`` command), ``run_command``
   (the ``bivla reproduce`` command line that ran it), ``code_commit`` (``git rev-parse
   HEAD`` as the run began, ``+dirty`` with uncommitted changes, ``unknown`` outside a
-  checkout; of ``--adopt``, the adopting run's), ``wall_s``
-  (s), ``machine`` (cpu count, torch device, threads, package versions), ``finished_at``
-  (local ISO 8601).
+  checkout; of ``--adopt``, the adopting run's, while ``trained_by`` names the training's),
+  ``wall_s`` (s), ``machine`` (cpu count, torch device, threads, package versions),
+  ``finished_at`` (local ISO 8601).
 
 Only JSON is read or written; a record that is not valid JSON of this schema, or larger than
 the bound, is refused with an error naming its file, never trusted.

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from bivla.code_version import code_commit
 from bivla.folder_lock import holding
 from services.policy.checkpoint import (
     Checkpoint,
@@ -36,6 +37,7 @@ from services.policy.modeling.backbone import packaged_lite0_weights
 from services.policy.processing import NormStats
 from services.policy.training.augmentation import augment
 from services.policy.training.averaging import EMA_FOLDER, WeightAverage, start_average
+from services.policy.training.code_history import CODE_KEY, code_history, recorded_history
 from services.policy.training.config import TrainConfig
 from services.policy.training.feature_cache import LowerFeatureCache
 from services.policy.training.interrupt import StepInterrupt
@@ -295,6 +297,8 @@ def _train_held(
     run.features = feature_cache(model, train_config)
     run.dtype = autocast_dtype(train_config.precision, device)
     run.info = {"dataset": dataset_info or {}, "training": asdict(train_config)}
+    previous = recorded_history(out) if resume else []
+    run.info[CODE_KEY] = code_history(previous, step, code_commit())
     if source is not None:
         run.info["init_from"] = source
     model.train()

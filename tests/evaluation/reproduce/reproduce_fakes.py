@@ -15,6 +15,9 @@ from services.evaluation.reproduce import stages as reproduce_module
 from services.evaluation.reproduce.plan import EVAL_SEED
 from services.evaluation.trials.results import TrialResult
 
+TRAINED_BY = [{"commit": "f" * 40, "from_step": 0}]
+"""The ``code`` entries of every fake training's ``config.json``."""
+
 
 class Fakes:
     """Stand-ins for the collection, training and evaluation; they count their calls."""
@@ -40,7 +43,7 @@ class Fakes:
     def train(self, model, roots, settings, out, resume):
         self.calls["train"].append((model.name, resume))
         out.mkdir(parents=True, exist_ok=True)
-        (out / "config.json").write_text("{}")
+        (out / "config.json").write_text(json.dumps({"code": TRAINED_BY}))
         (out / "model.safetensors").write_bytes(os.urandom(16))  # new weights every time
         return {"step": settings.steps, "loss": 0.25, "command": f"bivla train ... {model.name}"}
 

@@ -136,6 +136,9 @@ def a_run_trained_by_hand_is_adopted_as_its_training(out: Path, tmp_path: Path) 
     record = RecordStore(records).get(stage)
     assert original is not None and record is not None
     assert (record.key, record.outputs) == (original.key, original.outputs)
+    # the commit that trained it, not only the adopting run's (the record's code_commit)
+    assert record.results["trained_by"] == original.results["trained_by"]
+    assert [e["from_step"] for e in record.results["trained_by"]] == [0]
     assert f"adopted from {by_hand}" in record.command
     again, _ = reproduce(out, *flags, "--adopt", f"{stage}={by_hand}")
     assert again.returncode != 0 and "done already" in again.stderr

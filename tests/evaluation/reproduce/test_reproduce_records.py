@@ -14,7 +14,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from reproduce_fakes import Fakes, install
+from reproduce_fakes import TRAINED_BY, Fakes, install
 from test_reproduce import reproduce_args
 
 import services.recorder.collection.collector as collection_module
@@ -64,6 +64,7 @@ def test_every_stage_writes_a_record_and_a_rerun_skips_them_all(fakes, tmp_path)
     trained = records["train/bi-act-two-target"]
     assert len(trained.outputs["weights_sha256"]) == 64 and trained.results["step"] == 10
     assert trained.code_commit != "" and trained.machine["cpu_count"] >= 1
+    assert trained.results["trained_by"] == TRAINED_BY  # what the checkpoint says
     evaluated = records["eval/bi-act-two-target/two-target"]
     assert evaluated.key["weights_sha256"] == trained.outputs["weights_sha256"]
     assert evaluated.results["report"]["overall"]["n"] == 2

@@ -11,7 +11,6 @@ import pytest
 from services.evaluation.reproduce.page.parts import portable_command
 from services.evaluation.reproduce.provenance import (
     TRAIN_LOG_ROWS,
-    code_commit,
     dataset_hash,
     portable_report,
     train_log,
@@ -103,14 +102,12 @@ def test_the_dataset_hash_covers_what_training_reads(tmp_path: Path) -> None:
     assert dataset_hash(tmp_path / "none") is None
 
 
-def test_weights_hash_and_code_commit(tmp_path: Path) -> None:
+def test_weights_hash(tmp_path: Path) -> None:
     assert weights_hash(tmp_path) is None
     (tmp_path / "model.safetensors").write_bytes(b"w")
     assert weights_hash(tmp_path) == (
         "50e721e49c013f00c62cf59f2163542a9d8df02464efeb615d31051b0fddc326"
     )
-    assert re.fullmatch(r"[0-9a-f]{40}(\+dirty)?", code_commit())
-    assert code_commit(tmp_path) == "unknown"
 
 
 def test_a_long_training_log_is_thinned(tmp_path: Path) -> None:

@@ -21,6 +21,7 @@ from services.policy.data.synthetic import SyntheticDabi
 from services.policy.errors import CheckpointError, PolicyConfigError
 from services.policy.modeling.act import PolicyBatch
 from services.policy.processing import compute_stats
+from services.policy.training import loop as loop_module
 from services.policy.training.averaging import EMA_FOLDER
 from services.policy.training.config import TrainConfig
 from services.policy.training.loop import KEPT_FOLDER, LOG_FILE, train
@@ -115,6 +116,21 @@ def test_resume_continues_the_step_count_and_the_same_run(tmp_path: Path) -> Non
     split = load_checkpoint(tmp_path / "split").weights
     for name, value in whole.items():
         torch.testing.assert_close(split[name], value, rtol=1e-5, atol=1e-6, msg=name)
+
+
+def test_config_names_the_commits_that_trained_the_weights(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    dataset = SyntheticDabi(size=4, image_size=(32, 18))
+    config = tiny_config()
+    monkeypatch.setattr(loop_module, "code_commit", lambda: "a" * 40)
+    _fit(config, dataset, tmp_path, steps=2, batch_size=2)
+    first = [{"commit": "a" * 40, "from_step": 0}]
+    assert json.loads((tmp_path / "config.json").read_text())["code"] == first
+    monkeypatch.setattr(loop_module, "code_commit", lambda: "b" * 40 + "+dirty")
+    _fit(config, dataset, tmp_path, steps=4, batch_size=2, save_every=1, resume=True)
+    code = json.loads((tmp_path / "config.json").read_text())["code"]
+    assert code == [*first, {"commit": "b" * 40 + "+dirty", "from_step": 2}]
 
 
 def test_init_from_starts_a_new_run_from_a_checkpoints_weights_and_stats(tmp_path: Path) -> None:
