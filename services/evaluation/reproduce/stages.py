@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from bivla.errors import BivlaError
+from services.evaluation.reproduce.adoption import AdoptionError, adopt, trained_wall_s
 from services.evaluation.reproduce.ledger import Ledger, checkpoint_folder
 from services.evaluation.reproduce.manifest import Manifest
 from services.evaluation.reproduce.page.results import write_page
@@ -126,6 +127,7 @@ class Reproduction:
         self.ledger = Ledger(self.records, self.out, self.settings, self.datasets, self.models,
                              blocked, options.only, say, options.command)  # fmt: skip
         self._began: dict[str, float] = {}
+        self._resumed: set[str] = set()
 
     def run(self) -> Path:
         """Every stage, then the results page; returns its path.
@@ -240,6 +242,8 @@ class Reproduction:
             f"{' (resuming)' if resume else ''} ..."
         )
         self._began[model.name] = time.perf_counter()
+        if resume:
+            self._resumed.add(model.name)
         roots = [self.out / "datasets" / d for d in model.datasets]
         kind = InProcessJob if self.settings.jobs == 1 else ProcessJob
         return kind(model, roots, self.settings, folder, resume, self.out / "logs")
@@ -257,11 +261,24 @@ class Reproduction:
         except TrainingJobError as exc:
             self.manifest.record(name, "failed", params, reason=str(exc))
             raise ReproduceError(f"{name} failed: {exc}") from exc
-        wall = round(time.perf_counter() - self._began.pop(model.name), 1)
+        wall = self._training_wall_s(model, folder)
         self.manifest.record(name, "done", params, wall_s=wall,
                              checkpoint=str(folder.relative_to(self.out)), **info)  # fmt: skip
         self.ledger.put_training(name, wall, info)
         self.say(f"{name}: step {info['step']}, loss {info['loss']}")
+
+    def _training_wall_s(self, model: ModelPlan, folder: Path) -> float:
+        """The training's wall time, s: this process's, or for a run it resumed (which trained
+        only the steps after the resume) the train log's over all steps, less pauses."""
+        wall = round(time.perf_counter() - self._began.pop(model.name), 1)
+        if model.name not in self._resumed:
+            return wall
+        self._resumed.discard(model.name)
+        try:
+            return max(wall, trained_wall_s(folder / "train_log.jsonl"))
+        except AdoptionError as exc:
+            self.say(f"train/{model.name}: wall time of this process only ({exc})")
+            return wall
 
     # -- adopt --------------------------------------------------------------------------
     def adopt(self, stage: str, source: Path) -> None:
@@ -272,8 +289,6 @@ class Reproduction:
         Raises:
             AdoptionError: not a training of this plan, done already, or the run differs.
         """
-        from services.evaluation.reproduce.adoption import AdoptionError, adopt
-
         found = self.ledger.progress.by_name.get(stage)
         if found is None or found.kind != "train" or found.model is None:
             trains = [s.name for s in self.ledger.progress.stages if s.kind == "train"]

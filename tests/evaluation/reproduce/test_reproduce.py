@@ -8,6 +8,7 @@ test_reproduce_quick.py).
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import subprocess
 import sys
@@ -262,6 +263,20 @@ def test_an_interrupted_training_resumes_and_new_data_retrains(fakes: Fakes, tmp
     assert len(fakes.calls["collect"]) == 2
     assert all(not resume for _, resume in fakes.calls["train"])
     assert len(fakes.calls["train"]) == 5 and len(fakes.calls["eval"]) == 9
+
+
+def test_a_resumed_training_records_the_time_of_all_its_steps(fakes: Fakes, tmp_path) -> None:
+    first = run(tmp_path)
+    name = "train/bi-act-two-target"
+    first.manifest.record(name, "running", first.manifest.stages[name]["params"])
+    first.records.path(name).unlink()
+    # the interrupted process trained 600 s (a row every 10 s); the resumed one next to nothing
+    rows = [{"step": 10 * i, "loss": 1.0, "time": 1e9 + 10.0 * i} for i in range(61)]
+    log = tmp_path / "out" / "checkpoints" / "bi-act-two-target" / "train_log.jsonl"
+    log.write_text("".join(json.dumps(row) + "\n" for row in rows))
+    again = run(tmp_path)
+    assert again.records.get(name).wall_s == 600.0
+    assert again.manifest.stages[name]["wall_s"] == 600.0
 
 
 def test_the_results_page_sets_our_numbers_beside_the_papers(fakes: Fakes, tmp_path) -> None:
